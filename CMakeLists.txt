@@ -1,0 +1,93 @@
+cmake_minimum_required(VERSION 3.20)
+project(hybridmodal VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(HM_WITH_VULKAN "Build the Vulkan compute backend" ON)
+option(HM_BUILD_TOOLS "Build the hybridmodal command-line tool" ON)
+option(HM_BUILD_TESTS "Build the tests" ON)
+option(HM_BUILD_BENCH "Build the benchmark programs" ON)
+option(HM_BUILD_FUZZERS "Build libFuzzer targets (needs clang)" OFF)
+option(HM_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+if(HM_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(HmDependencies)
+
+# -Wno-maybe-uninitialized: GCC 12 false positives inside Eigen (LLT, products).
+set(HM_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wno-deprecated-copy -Wno-maybe-uninitialized)
+
+# ---- library ---------------------------------------------------------------
+file(GLOB HM_CORE_SOURCES CONFIGURE_DEPENDS
+  src/mesh/*.cpp src/fem/*.cpp src/bake/*.cpp src/model/*.cpp src/scene/*.cpp
+  src/runtime/*.cpp src/backend/cpu/*.cpp src/reference/*.cpp)
+add_library(hybridmodal ${HM_CORE_SOURCES})
+add_library(hybridmodal::hybridmodal ALIAS hybridmodal)
+target_include_directories(hybridmodal
+  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>
+  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_compile_options(hybridmodal PRIVATE ${HM_WARNINGS})
+target_link_libraries(hybridmodal
+  PUBLIC Eigen3::Eigen Threads::Threads
+  PRIVATE Spectra::Spectra assimp::assimp nlohmann_json::nlohmann_json)
+
+if(HM_WITH_VULKAN)
+  include(HmShaders)
+  file(GLOB HM_SHADERS CONFIGURE_DEPENDS shaders/*.comp)
+  hm_embed_shaders(hybridmodal "${HM_SHADERS}")
+  file(GLOB HM_VK_SOURCES CONFIGURE_DEPENDS src/backend/vulkan/*.cpp)
+  target_sources(hybridmodal PRIVATE ${HM_VK_SOURCES})
+  target_link_libraries(hybridmodal PRIVATE Vulkan::Vulkan)
+  target_compile_definitions(hybridmodal PUBLIC HM_HAS_VULKAN=1)
+endif()
+
+# ---- tool --------------------------------------------------------------------
+if(HM_BUILD_TOOLS)
+  file(GLOB HM_CLI_SOURCES CONFIGURE_DEPENDS src/cli/*.cpp)
+  add_executable(hybridmodal_cli ${HM_CLI_SOURCES})
+  set_target_properties(hybridmodal_cli PROPERTIES OUTPUT_NAME hybridmodal)
+  target_include_directories(hybridmodal_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+  target_compile_options(hybridmodal_cli PRIVATE ${HM_WARNINGS})
+  target_link_libraries(hybridmodal_cli PRIVATE hybridmodal CLI11::CLI11 nlohmann_json::nlohmann_json)
+  install(TARGETS hybridmodal_cli RUNTIME DESTINATION bin)
+endif()
+
+# ---- install + package config -----------------------------------------------
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+install(TARGETS hybridmodal EXPORT hybridmodalTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY include/hybridmodal DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(EXPORT hybridmodalTargets NAMESPACE hybridmodal:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/hybridmodal)
+configure_package_config_file(cmake/hybridmodalConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/hybridmodalConfig.cmake INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/hybridmodal)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/hybridmodalConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/hybridmodalConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/hybridmodalConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/hybridmodal)
+
+# ---- tests, benchmarks, fuzzers -----------------------------------------------
+if(HM_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(HM_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+if(HM_BUILD_FUZZERS)
+  add_subdirectory(fuzz)
+endif()

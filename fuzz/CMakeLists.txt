@@ -1,0 +1,31 @@
+# libFuzzer targets. Built when HM_BUILD_FUZZERS=ON; needs clang, e.g.
+#   CC=clang CXX=clang++ cmake -B build-fuzz -DHM_BUILD_FUZZERS=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo
+#   cmake --build build-fuzz --target fuzz_mesh
+#   build-fuzz/fuzz/fuzz_mesh -max_total_time=60 -timeout=5 fuzz/corpus/mesh
+# Add a target with hm_add_fuzzer(<name> <source>) and a seed folder fuzz/corpus/<name>/.
+if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  message(FATAL_ERROR "HM_BUILD_FUZZERS needs clang (libFuzzer): configure with CC=clang CXX=clang++")
+endif()
+
+set(HM_FUZZ_FLAGS -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+
+# The library under test gets coverage instrumentation (so libFuzzer can steer
+# into it) and ASan/UBSan. Everything that links it then needs the sanitizer
+# runtimes, hence the interface link option.
+target_compile_options(hybridmodal PRIVATE -fsanitize=fuzzer-no-link)
+if(NOT HM_SANITIZE)
+  target_compile_options(hybridmodal PRIVATE
+    -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  target_link_options(hybridmodal INTERFACE $<BUILD_INTERFACE:-fsanitize=address,undefined>)
+endif()
+
+# hm_add_fuzzer(<name> <source>): a libFuzzer executable linked with hybridmodal.
+function(hm_add_fuzzer name source)
+  add_executable(${name} ${source})
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/src)
+  target_compile_options(${name} PRIVATE ${HM_WARNINGS} ${HM_FUZZ_FLAGS})
+  target_link_options(${name} PRIVATE ${HM_FUZZ_FLAGS})
+  target_link_libraries(${name} PRIVATE hybridmodal)
+endfunction()
+
+hm_add_fuzzer(fuzz_mesh fuzz_mesh.cpp)

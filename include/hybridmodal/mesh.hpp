@@ -1,0 +1,65 @@
+// hybridmodal — tetrahedral and surface mesh input.
+//
+// Readers validate everything they read and return a one-line error naming the
+// file and the line or element on bad input. They never throw or abort.
+#pragma once
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "hybridmodal/status.hpp"
+
+namespace hm {
+
+/// A linear tetrahedral mesh. Lengths in metres.
+struct TetMesh {
+    std::vector<Eigen::Vector3d> nodes;          ///< rest positions [m], 0-based
+    std::vector<std::array<int32_t, 4>> tets;    ///< node indices, positively oriented
+    std::vector<int32_t> tet_attribute;          ///< region attribute / physical tag per tet (0 if none)
+    std::string source;                          ///< file the mesh was read from (for messages)
+};
+
+/// A triangle surface (render mesh). Lengths in metres.
+struct SurfaceMesh {
+    std::vector<Eigen::Vector3d> vertices;
+    std::vector<std::array<int32_t, 3>> triangles;  ///< counter-clockwise seen from outside
+    std::string source;
+};
+
+/// What validation found that is not an error.
+struct MeshReport {
+    int components = 1;                  ///< connected pieces (by shared nodes)
+    std::vector<std::string> warnings;   ///< e.g. "mesh has 2 disconnected pieces"
+};
+
+/// Reads a TetGen mesh. `node_path` is the .node file; the .ele file is found next
+/// to it (same stem) unless `ele_path` is given. 0- or 1-based indices, optional
+/// node attributes/boundary markers, optional tet region attribute column.
+Result<TetMesh> read_tetgen(const std::string& node_path, const std::string& ele_path = "");
+
+/// Reads a Gmsh .msh file, ASCII format version 2.x or 4.x. Only 4-node
+/// tetrahedra (element type 4) are kept; their physical tag becomes the
+/// tet attribute (0 if none).
+Result<TetMesh> read_gmsh(const std::string& path);
+
+/// Dispatches on the extension: .node / .ele -> TetGen, .msh -> Gmsh.
+/// The result is validated (validate_tet_mesh) before it is returned.
+Result<TetMesh> read_tet_mesh(const std::string& path, MeshReport* report = nullptr);
+
+/// Checks a mesh: finite coordinates, indices in range, no degenerate or inverted
+/// tets (relative volume tolerance), no unreferenced nodes, no duplicate tets.
+/// Disconnected pieces are not an error: they are counted and warned about.
+Status validate_tet_mesh(const TetMesh& mesh, MeshReport* report = nullptr);
+
+/// Reads a triangle surface through assimp (OBJ, PLY, STL, OFF, glTF, ...).
+/// Vertices are not merged or reordered (the file's vertex order is kept for
+/// OBJ/OFF), faces are triangulated.
+Result<SurfaceMesh> read_surface(const std::string& path);
+
+/// Boundary triangles of a tet mesh (faces used by one tet), oriented outward.
+std::vector<std::array<int32_t, 3>> boundary_faces(const TetMesh& mesh);
+
+}  // namespace hm

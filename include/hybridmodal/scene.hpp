@@ -1,0 +1,118 @@
+// hybridmodal — scene description (JSON scene files, see docs/SCENE.md).
+//
+// A scene says which mesh to read, how its tets split into deformable and rigid
+// regions, the materials, anchors, the interface cap, and (for `simulate`) the
+// simulation settings and timed actions. Paths are resolved relative to the
+// scene file. Units: SI (m, kg, s, Pa, N, rad).
+#pragma once
+#include <array>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "hybridmodal/status.hpp"
+
+namespace hm {
+
+/// Isotropic linear elastic material.
+struct Material {
+    double E = 1e6;     ///< Young's modulus [Pa]
+    double nu = 0.3;    ///< Poisson ratio, in [0, 0.5)
+    double rho = 1000;  ///< density [kg/m^3]
+};
+
+enum class RegionKind : uint8_t { Deformable = 0, Rigid = 1 };
+
+/// Axis-aligned box [lo, hi] in mesh coordinates [m].
+struct Box {
+    Eigen::Vector3d lo = Eigen::Vector3d::Zero();
+    Eigen::Vector3d hi = Eigen::Vector3d::Zero();
+    [[nodiscard]] bool contains(const Eigen::Vector3d& p) const {
+        return (p.array() >= lo.array()).all() && (p.array() <= hi.array()).all();
+    }
+};
+
+/// Which tets a region takes.
+struct RegionSelect {
+    enum class Type : uint8_t { Rest, Attribute, Box } type = Type::Rest;
+    int attribute = 0;  ///< TetGen region attribute or Gmsh physical tag (Type::Attribute)
+    Box box;            ///< tets whose centroid is inside (Type::Box)
+};
+
+struct RegionDesc {
+    std::string name;
+    RegionKind kind = RegionKind::Deformable;
+    std::string material;  ///< key into SceneDesc::materials
+    int modes = 20;        ///< modes kept (deformable); ignored for rigid
+    bool all_modes = false;  ///< "modes": "all" — dense solve, every mode (small meshes)
+    RegionSelect select;
+};
+
+enum class Integrator : uint8_t { BackwardEuler = 0, Newmark = 1 };
+
+struct SimulationDesc {
+    double dt = 0.01;                       ///< time step [s]
+    Integrator integrator = Integrator::BackwardEuler;
+    double alpha = 0.0;                     ///< Rayleigh mass damping [1/s]
+    double beta = 0.0;                      ///< Rayleigh stiffness damping [s]
+    Eigen::Vector3d gravity{0, -9.81, 0};   ///< [m/s^2]
+    bool warping = true;
+};
+
+/// A timed action for `simulate`. Keys are linearly interpolated in time and
+/// held after the last key.
+struct ActionDesc {
+    enum class Type : uint8_t { Force, Drag, Orient } type = Type::Force;
+    // force: newtons on EACH node whose rest position is in the box, active in [start, end)
+    Box box;
+    Eigen::Vector3d force = Eigen::Vector3d::Zero();  ///< [N]
+    double start = 0.0, end = 1e300;                  ///< [s]
+    // drag: position constraint on the node nearest `near`; keys = (t, x, y, z)
+    Eigen::Vector3d near = Eigen::Vector3d::Zero();
+    bool soft = false;
+    double stiffness = 0.0;  ///< soft drag spring [N/m per unit reduced mass]; 0 = default
+    // orient: orientation constraint on region `region`; keys = (t, rx, ry, rz) rotation vector [rad]
+    std::string region;
+    std::vector<std::array<double, 4>> keys;
+};
+
+/// Initial state of a free body (issue 7); about the centre of mass.
+struct InitialState {
+    std::optional<Eigen::Vector3d> position;  ///< where the centre of mass starts [m]
+    Eigen::Vector3d rotation = Eigen::Vector3d::Zero();          ///< rotation vector [rad]
+    Eigen::Vector3d velocity = Eigen::Vector3d::Zero();          ///< [m/s]
+    Eigen::Vector3d angular_velocity = Eigen::Vector3d::Zero();  ///< [rad/s]
+};
+
+struct SceneDesc {
+    std::string path;          ///< the scene file (empty for in-memory scenes)
+    std::string mesh;          ///< tet mesh path, resolved against the scene's folder
+    std::string surface;       ///< optional render surface path (resolved), empty if none
+    std::map<std::string, Material> materials;
+    bool lumped_mass = false;  ///< "mass": "lumped" (default "consistent")
+    std::vector<RegionDesc> regions;
+    std::vector<Box> anchors;
+    int max_constrained_nodes = -1;  ///< per interface; -1 = default derived from the modes
+    SimulationDesc simulation;
+    std::vector<ActionDesc> actions;
+    InitialState initial;
+};
+
+/// Parses a scene from JSON text. `base_dir` resolves relative paths; `source`
+/// names the text in messages (usually the file path). Unknown keys, wrong
+/// types, missing materials, E <= 0, nu outside [0, 0.5), rho <= 0, a bad
+/// select... are errors that give the JSON path, e.g.
+/// "scene.json: regions[1].material: unknown material 'bone'".
+Result<SceneDesc> parse_scene(const std::string& json_text, const std::string& base_dir,
+                              const std::string& source);
+
+/// Reads and parses a scene file.
+Result<SceneDesc> load_scene(const std::string& path);
+
+/// Evaluates keyframes at time t (linear interpolation, held before the first and after the last).
+Eigen::Vector3d eval_keys(const std::vector<std::array<double, 4>>& keys, double t);
+
+}  // namespace hm

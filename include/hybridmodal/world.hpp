@@ -1,0 +1,150 @@
+// hybridmodal — the runtime world: bodies that share immutable models, stepped
+// together. Engines keep a BodyId (a plain 64-bit value) in their own
+// component; the world never owns engine entities, threads or renderers.
+//
+// Per body the only authoritative state is the reduced state (q, v) on the CPU;
+// backends only turn it into vertices.
+#pragma once
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "hybridmodal/backend.hpp"
+#include "hybridmodal/model.hpp"
+#include "hybridmodal/scene.hpp"
+#include "hybridmodal/status.hpp"
+
+namespace hm {
+
+/// Body handle: index + generation (a stale handle is detected). 0 is null.
+struct BodyId {
+    uint32_t index = 0;       ///< slot + 1
+    uint32_t generation = 0;
+    [[nodiscard]] bool is_null() const { return index == 0; }
+    [[nodiscard]] uint64_t to_u64() const { return (uint64_t(generation) << 32) | index; }
+    static BodyId from_u64(uint64_t v) { return {uint32_t(v & 0xffffffffu), uint32_t(v >> 32)}; }
+    friend bool operator==(BodyId, BodyId) = default;
+};
+
+/// Constraint handle (per world), same scheme as BodyId.
+struct ConstraintId {
+    uint32_t index = 0;
+    uint32_t generation = 0;
+    [[nodiscard]] bool is_null() const { return index == 0; }
+    friend bool operator==(ConstraintId, ConstraintId) = default;
+};
+
+/// Per-body creation settings (a plain struct with defaults).
+struct BodyDesc {
+    Eigen::Isometry3d transform = Eigen::Isometry3d::Identity();  ///< model -> world
+    Integrator integrator = Integrator::BackwardEuler;
+    double alpha = 0.0;   ///< Rayleigh mass damping [1/s]
+    double beta = 0.0;    ///< Rayleigh stiffness damping [s]
+    bool warping = true;  ///< false: pure linear modal dynamics
+    bool gravity = true;  ///< apply the world's gravity
+};
+
+/// The engine may run the world's parallel work on its own task system:
+/// call fn(begin, end) over [0, count) split as it likes, and return when done.
+using ParallelFor = std::function<void(int count, const std::function<void(int begin, int end)>& fn)>;
+
+struct WorldDesc {
+    Eigen::Vector3d gravity{0, -9.81, 0};  ///< [m/s^2], world space
+    ParallelFor parallel_for;              ///< nullptr: the world uses up to `threads` std::threads
+    int threads = 2;                       ///< used when parallel_for is null; 1 = serial
+};
+
+/// What a body reports after a step.
+struct BodyStats {
+    double kinetic_energy = 0;        ///< 1/2 v^T v [J]
+    double elastic_energy = 0;        ///< 1/2 q^T K q [J]
+    double potential_energy = 0;      ///< gravity, -sum m g.x [J]
+    double constraint_residual = 0;   ///< |G v - rhs| of manipulation constraints after the solve
+    double boundary_deviation = 0;    ///< max |x_a - x_b| over all interface node copies [m]
+    double rigid_distortion = 0;      ///< max relative change of pairwise node distances in rigid regions
+    int active_constraints = 0;
+    int free_dofs = 0;                ///< reduced DOFs left after all hard constraints
+};
+
+class World {
+public:
+    explicit World(const WorldDesc& desc = {});
+    ~World();
+    World(const World&) = delete;
+    World& operator=(const World&) = delete;
+    World(World&&) noexcept;
+    World& operator=(World&&) noexcept;
+
+    // ---- bodies --------------------------------------------------------------
+    Result<BodyId> create_body(ModelPtr model, const BodyDesc& desc = {});
+    Status destroy_body(BodyId body);
+    [[nodiscard]] bool is_valid(BodyId body) const;
+    [[nodiscard]] int body_count() const;
+    [[nodiscard]] std::vector<BodyId> bodies() const;
+    [[nodiscard]] ModelPtr model(BodyId body) const;  ///< null for an invalid handle
+
+    Status set_transform(BodyId body, const Eigen::Isometry3d& model_to_world);
+    Status set_warping(BodyId body, bool on);
+    Status set_damping(BodyId body, double alpha, double beta);
+    Status set_integrator(BodyId body, Integrator integrator);
+    void set_gravity(const Eigen::Vector3d& g);
+
+    /// Reduced state (q, v) of a body (size model.total_modes each).
+    Status get_state(BodyId body, Eigen::VectorXd& q, Eigen::VectorXd& v) const;
+    Status set_state(BodyId body, const Eigen::VectorXd& q, const Eigen::VectorXd& v);
+
+    // ---- forces (world space, cleared after each step) -----------------------
+    /// Force [N] on input node `node`; on an interface node it goes to its first copy.
+    Status add_node_force(BodyId body, int node, const Eigen::Vector3d& force);
+    /// Total force [N] on region `region`, spread over its nodes by lumped mass.
+    Status add_region_force(BodyId body, int region, const Eigen::Vector3d& force);
+    /// Persistent force per node (actions): replaced, not accumulated; empty clears.
+    Status clear_forces(BodyId body);
+
+    // ---- constraints ------------------------------------------------------------
+    /// Position constraint: input node `node` is at world point `target` [m].
+    /// stiffness <= 0: hard; > 0: soft spring [1/s^2 per unit reduced mass, i.e. (rad/s)^2].
+    Result<ConstraintId> add_position_constraint(BodyId body, int node, const Eigen::Vector3d& target,
+                                                 double stiffness = 0);
+    /// Orientation constraint on a region: its modal rotation equals `rotation`
+    /// (rotation vector in model space [rad], relative to rest).
+    Result<ConstraintId> add_region_orientation_constraint(BodyId body, int region,
+                                                           const Eigen::Vector3d& rotation,
+                                                           double stiffness = 0);
+    /// Orientation constraint on one input node.
+    Result<ConstraintId> add_node_orientation_constraint(BodyId body, int node,
+                                                         const Eigen::Vector3d& rotation,
+                                                         double stiffness = 0);
+    Status set_constraint_target(ConstraintId c, const Eigen::Vector3d& target);
+    Status remove_constraint(ConstraintId c);
+    [[nodiscard]] bool is_valid(ConstraintId c) const;
+
+    // ---- stepping ---------------------------------------------------------------
+    /// Advances every body by dt [s] (0 < dt, finite). Bodies step in parallel.
+    Status step(double dt);
+
+    // ---- results ------------------------------------------------------------------
+    /// World positions of the input nodes (double precision, interface node: mean of copies).
+    Status node_positions(BodyId body, std::vector<Eigen::Vector3d>& out) const;
+    /// Render-mesh positions and normals through the world's backend (float, world space).
+    Status render_vertices(BodyId body, HostVertices& out);
+    Result<BodyStats> stats(BodyId body) const;
+
+    /// Replaces the reconstruction backend (default: CPU). The world keeps it.
+    void set_backend(std::unique_ptr<ReconstructionBackend> backend);
+    [[nodiscard]] ReconstructionBackend& backend();
+
+    /// Reconstructs every body that uses `model` in one batch (one dispatch on a GPU).
+    Status reconstruct_model_batch(const ModelPtr& model, ReconstructTarget target, HostVertices* out,
+                                   std::vector<BodyId>* order = nullptr);
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace hm

@@ -1,0 +1,51 @@
+#version 450
+// hybridmodal — pass 2: output vertices from the node copies, then model -> world.
+//   through nodes: x = sum_j b_j x(copy_j)
+//   direct:        x = sum_j b_j X_j + W(sum_j b_j w_j) sum_j b_j uL_j   (W = I when warping is off)
+// Rest positions are relative to the model centre c; a weight sum s != 1 adds
+// (s - 1) c, so x is exact for any weights. World: R x + t' (t' = R c + t).
+// Dispatch: x = ceil(vertices / 64), y = bodies.
+#extension GL_GOOGLE_include_directive : require
+#include "hm_layout.glsl"
+#include "warp_common.glsl"
+
+layout(local_size_x = 64, local_size_y = 1, local_size_z = 1) in;
+
+layout(std430, set = 0, binding = HM_B_BODIES) readonly buffer BodyBuf { HmBody bodies[]; };
+layout(std430, set = 0, binding = HM_B_COPIES) readonly buffer CopyBuf { HmCopy copies[]; };
+layout(std430, set = 0, binding = HM_B_COPY_OUT) readonly buffer CopyOut { vec4 copy_out[]; };
+layout(std430, set = 0, binding = HM_B_EMBED) readonly buffer EmbedBuf { HmEmbed embed[]; };
+layout(std430, set = 0, binding = HM_B_VMODEL) writeonly buffer VModel { vec4 vmodel[]; };
+layout(std430, set = 0, binding = HM_B_OUT_POS) writeonly buffer OutPos { float out_pos[]; };
+
+void main() {
+    uint v = gl_GlobalInvocationID.x;
+    uint b = hm_body();
+    if (v >= pc.vertices || b >= pc.bodies) return;
+    HmEmbed e = embed[v];
+    HmBody body = bodies[b];
+    uint base = b * pc.copies;
+    float wsum = e.weight.x + e.weight.y + e.weight.z + e.weight.w;
+    vec3 x;
+    if ((pc.flags & HM_FLAG_DIRECT) != 0u) {
+        uint plane = pc.bodies * pc.copies;
+        vec3 X = vec3(0.0), w = vec3(0.0), u = vec3(0.0);
+        for (int j = 0; j < 4; ++j) {
+            uint c = uint(e.copy[j]);
+            X += e.weight[j] * copies[c].rest.xyz;
+            w += e.weight[j] * copy_out[plane + base + c].xyz;
+            u += e.weight[j] * copy_out[2u * plane + base + c].xyz;
+        }
+        x = X + (body.misc.x != 0u ? hm_apply_W(w, u) : u);
+    } else {
+        x = e.weight.x * copy_out[base + uint(e.copy.x)].xyz + e.weight.y * copy_out[base + uint(e.copy.y)].xyz +
+            e.weight.z * copy_out[base + uint(e.copy.z)].xyz + e.weight.w * copy_out[base + uint(e.copy.w)].xyz;
+    }
+    x += (wsum - 1.0) * pc.centre.xyz;
+    uint o = b * pc.vertices + v;
+    if ((pc.flags & HM_FLAG_WRITE_MODEL) != 0u) vmodel[o] = vec4(x, 0.0);
+    vec3 y = hm_to_world(body, x);
+    out_pos[3u * o] = y.x;
+    out_pos[3u * o + 1u] = y.y;
+    out_pos[3u * o + 2u] = y.z;
+}

@@ -1,0 +1,388 @@
+// The bake: scene + mesh -> Model. Stages: region split, assembly, eigen solve,
+// Psi, interfaces, embedding. Each stage is timed for `hybridmodal info`.
+#include <Eigen/Dense>
+#include <chrono>
+#include <filesystem>
+#include <map>
+#include <set>
+
+#include "bake/bake_internal.hpp"
+#include "hybridmodal/bake.hpp"
+#include "hybridmodal/fem.hpp"
+
+namespace hm {
+
+int default_constrained_cap(int k) {
+    // 6 * cap ~ 0.45 k keeps boundary deviation low while leaving the region free (DESIGN.md 1.3).
+    return std::max(1, static_cast<int>(std::lround(0.45 * k / 6.0)));
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+struct BakeError {
+    std::string what;
+};
+
+// Assign every tet to exactly one region.
+std::vector<int32_t> assign_regions(const TetMesh& mesh, const SceneDesc& scene, const std::string& src) {
+    const size_t nt = mesh.tets.size();
+    std::vector<int32_t> reg(nt, -1);
+    for (size_t r = 0; r < scene.regions.size(); ++r) {
+        const auto& sel = scene.regions[r].select;
+        if (sel.type == RegionSelect::Type::Rest) continue;
+        for (size_t e = 0; e < nt; ++e) {
+            bool take = false;
+            if (sel.type == RegionSelect::Type::Attribute) {
+                take = mesh.tet_attribute.size() == nt && mesh.tet_attribute[e] == sel.attribute;
+            } else {
+                Eigen::Vector3d c = Eigen::Vector3d::Zero();
+                for (int a = 0; a < 4; ++a) c += mesh.nodes[mesh.tets[e][a]];
+                take = sel.box.contains(c / 4.0);
+            }
+            if (!take) continue;
+            if (reg[e] >= 0)
+                throw BakeError{src + ": tet " + std::to_string(e) + " is selected by both region '" +
+                                scene.regions[reg[e]].name + "' and region '" + scene.regions[r].name + "'"};
+            reg[e] = static_cast<int32_t>(r);
+        }
+    }
+    // "rest" regions, in scene order, take what no earlier region took.
+    for (size_t r = 0; r < scene.regions.size(); ++r) {
+        if (scene.regions[r].select.type != RegionSelect::Type::Rest) continue;
+        for (size_t e = 0; e < nt; ++e)
+            if (reg[e] < 0) reg[e] = static_cast<int32_t>(r);
+    }
+    for (size_t e = 0; e < nt; ++e)
+        if (reg[e] < 0) throw BakeError{src + ": tet " + std::to_string(e) + " is in no region (add a region with \"select\": \"rest\")"};
+    return reg;
+}
+
+void bake_region(const Model& model, RegionModel& R, const SceneDesc& scene, const RegionDesc& desc,
+                 const std::vector<uint8_t>& anchored_global, bool lumped, BakeInfo& info, double& t_asm,
+                 double& t_eig, double& t_psi) {
+    const std::string where = "region '" + R.name + "'";
+    // Local sub-mesh.
+    std::map<int32_t, int32_t> g2l;
+    for (int32_t e : R.tets)
+        for (int a = 0; a < 4; ++a) g2l.emplace(model.tets[e][a], 0);
+    R.nodes.clear();
+    for (auto& [g, l] : g2l) {
+        l = static_cast<int32_t>(R.nodes.size());
+        R.nodes.push_back(g);
+    }
+    const int n = R.local_nodes();
+    std::vector<Eigen::Vector3d> X(n);
+    std::vector<std::array<int32_t, 4>> lt(R.tets.size());
+    R.anchored.assign(n, 0);
+    for (int i = 0; i < n; ++i) {
+        X[i] = model.rest_positions[R.nodes[i]];
+        R.anchored[i] = anchored_global[R.nodes[i]];
+    }
+    for (size_t e = 0; e < R.tets.size(); ++e)
+        for (int a = 0; a < 4; ++a) lt[e][a] = g2l.at(model.tets[R.tets[e]][a]);
+    const bool rigid = R.kind == RegionKind::Rigid;
+
+    auto t0 = Clock::now();
+    const std::vector<double> E(lt.size(), rigid ? 0.0 : R.material.E), nu(lt.size(), R.material.nu),
+        rho(lt.size(), R.material.rho);
+    const fem::Assembly A = fem::assemble(X, lt, E, nu, rho, lumped);
+    R.node_mass = A.lumped;
+    t_asm += seconds_since(t0);
+
+    // Rigid modes per connected piece, compatible with the anchors.
+    t0 = Clock::now();
+    int ncomp = 1;
+    const std::vector<int> comp = baking::components(n, lt, &ncomp);
+    if (ncomp > 1 && !rigid)
+        info.warnings.push_back(where + ": " + std::to_string(ncomp) + " disconnected pieces (each gets its own rigid modes)");
+    std::vector<Eigen::MatrixXd> rphi, rrot;
+    int rcols = 0;
+    for (int c = 0; c < (rigid ? 1 : ncomp); ++c) {
+        std::vector<int> subset;
+        for (int i = 0; i < n; ++i)
+            if (rigid || comp[i] == c) subset.push_back(i);
+        auto rm = baking::rigid_modes(X, A.Ms, subset, R.anchored);
+        if (rigid) {
+            R.mass = rm.mass;
+            R.center_of_mass = rm.com;
+            R.inertia = rm.inertia;
+        }
+        rcols += static_cast<int>(rm.phi.cols());
+        rphi.push_back(std::move(rm.phi));
+        rrot.push_back(std::move(rm.rot));
+    }
+    Eigen::MatrixXd rigidPhi(3 * n, rcols), rigidRot(3, rcols);
+    for (size_t j = 0, col = 0; j < rphi.size(); ++j) {
+        rigidPhi.middleCols(col, rphi[j].cols()) = rphi[j];
+        rigidRot.middleCols(col, rphi[j].cols()) = rrot[j];
+        col += rphi[j].cols();
+    }
+    if (!rigid) {
+        Eigen::VectorXd mm = A.lumped;
+        R.mass = mm.sum();
+        Eigen::Vector3d c = Eigen::Vector3d::Zero();
+        for (int i = 0; i < n; ++i) c += mm[i] * X[i];
+        R.center_of_mass = c / R.mass;
+    }
+
+    if (rigid) {
+        R.phi = rigidPhi;
+        R.psi.setZero(3 * n, rcols);
+        for (int i = 0; i < n; ++i) R.psi.middleRows<3>(3 * i) = rigidRot;
+        R.eigenvalues = Eigen::VectorXd::Zero(rcols);
+        R.rigid_modes = rcols;
+        t_eig += seconds_since(t0);
+        return;
+    }
+    // Free DOFs (anchored nodes removed: Dirichlet).
+    std::vector<int> free_dofs;
+    for (int i = 0; i < n; ++i)
+        if (!R.anchored[i])
+            for (int c = 0; c < 3; ++c) free_dofs.push_back(3 * i + c);
+    const int nf = static_cast<int>(free_dofs.size());
+    const int k = desc.all_modes ? nf : desc.modes;
+    if (k > nf)
+        throw BakeError{where + ": " + std::to_string(k) + " modes asked but the region has only " + std::to_string(nf) + " free DOFs"};
+    if (k < rcols)
+        throw BakeError{where + ": " + std::to_string(k) + " modes asked but the region has " + std::to_string(rcols) +
+                        " rigid-body modes; keep at least that many"};
+    std::vector<Eigen::Triplet<double>> sel;
+    for (int j = 0; j < nf; ++j) sel.emplace_back(free_dofs[j], j, 1.0);
+    Eigen::SparseMatrix<double> S(3 * n, nf);
+    S.setFromTriplets(sel.begin(), sel.end());
+    const Eigen::SparseMatrix<double> Kf = S.transpose() * A.K * S;
+    const Eigen::SparseMatrix<double> Mf = S.transpose() * A.M * S;
+    const Eigen::MatrixXd Rf = S.transpose() * rigidPhi;
+    auto em = baking::elastic_modes(Kf, Mf, Rf, k - rcols, desc.all_modes);
+    if (!em) throw BakeError{where + ": " + em.message()};
+    R.phi.setZero(3 * n, k);
+    R.phi.leftCols(rcols) = rigidPhi;
+    R.phi.rightCols(k - rcols) = S * em->phi;
+    R.eigenvalues.setZero(k);
+    R.eigenvalues.tail(k - rcols) = em->lambda;
+    R.rigid_modes = rcols;
+    for (int j = rcols; j < k; ++j)
+        if (!(R.eigenvalues[j] > 0))
+            throw BakeError{where + ": non-positive elastic eigenvalue " + std::to_string(R.eigenvalues[j]) + " (mechanism?)"};
+    t_eig += seconds_since(t0);
+
+    // Psi: node-averaged 1/2 curl of each mode; rigid columns use their exact rotation.
+    t0 = Clock::now();
+    const Eigen::SparseMatrix<double> C = fem::rotation_operator(X, lt);
+    R.psi = C * R.phi;
+    for (int i = 0; i < n; ++i) R.psi.block(3 * i, 0, 3, rcols) = rigidRot;
+    t_psi += seconds_since(t0);
+    (void)scene;
+}
+
+Model bake_impl(const TetMesh& mesh, const SurfaceMesh* surface, const SceneDesc& scene, const BakeOptions& opt) {
+    const auto t_start = Clock::now();
+    const std::string src = scene.path.empty() ? std::string("scene") : scene.path;
+    auto progress = [&](const std::string& s, double f) {
+        if (opt.progress) opt.progress(s, f);
+    };
+    MeshReport rep;
+    if (auto st = validate_tet_mesh(mesh, &rep); !st) throw BakeError{st.message()};
+    if (scene.regions.empty()) throw BakeError{src + ": no regions"};
+    for (const auto& r : scene.regions) {
+        if (!scene.materials.count(r.material))
+            throw BakeError{src + ": region '" + r.name + "': unknown material '" + r.material + "'"};
+        const auto& m = scene.materials.at(r.material);
+        if (!(m.rho > 0) || (r.kind == RegionKind::Deformable && (!(m.E > 0) || !(m.nu >= 0 && m.nu < 0.5))))
+            throw BakeError{src + ": region '" + r.name + "': invalid material '" + r.material + "'"};
+        if (r.kind == RegionKind::Deformable && !r.all_modes && r.modes <= 0)
+            throw BakeError{src + ": region '" + r.name + "': modes must be positive"};
+    }
+    Model model;
+    model.rest_positions = mesh.nodes;
+    model.tets = mesh.tets;
+    model.info.lumped_mass = scene.lumped_mass;
+    model.info.max_constrained_nodes = scene.max_constrained_nodes;
+    model.info.mesh_source = mesh.source;
+    model.info.warnings = rep.warnings;
+
+    progress("regions", 0.0);
+    auto t0 = Clock::now();
+    model.tet_region = assign_regions(mesh, scene, src);
+    std::vector<uint8_t> anchored(mesh.nodes.size(), 0);
+    for (const auto& b : scene.anchors)
+        for (size_t i = 0; i < mesh.nodes.size(); ++i)
+            if (b.contains(mesh.nodes[i])) anchored[i] = 1;
+    model.regions.resize(scene.regions.size());
+    for (size_t r = 0; r < scene.regions.size(); ++r) {
+        auto& R = model.regions[r];
+        R.name = scene.regions[r].name;
+        R.kind = scene.regions[r].kind;
+        R.material_name = scene.regions[r].material;
+        R.material = scene.materials.at(R.material_name);
+    }
+    for (size_t e = 0; e < mesh.tets.size(); ++e) model.regions[model.tet_region[e]].tets.push_back(static_cast<int32_t>(e));
+    for (const auto& R : model.regions)
+        if (R.tets.empty()) throw BakeError{src + ": region '" + R.name + "' selects no tets"};
+    const double t_regions = seconds_since(t0);
+
+    double t_asm = 0, t_eig = 0, t_psi = 0;
+    for (size_t r = 0; r < model.regions.size(); ++r) {
+        progress("region " + model.regions[r].name, static_cast<double>(r) / model.regions.size());
+        bake_region(model, model.regions[r], scene, scene.regions[r], anchored, scene.lumped_mass, model.info, t_asm,
+                    t_eig, t_psi);
+    }
+
+    // Interfaces: every pair of regions that shares nodes.
+    progress("interfaces", 0.9);
+    t0 = Clock::now();
+    {
+        std::vector<std::vector<int>> regions_of(mesh.nodes.size());
+        for (size_t r = 0; r < model.regions.size(); ++r)
+            for (int32_t g : model.regions[r].nodes) regions_of[g].push_back(static_cast<int>(r));
+        std::map<std::pair<int, int>, std::vector<int32_t>> shared;
+        for (size_t g = 0; g < mesh.nodes.size(); ++g)
+            for (size_t i = 0; i < regions_of[g].size(); ++i)
+                for (size_t j = i + 1; j < regions_of[g].size(); ++j)
+                    shared[{regions_of[g][i], regions_of[g][j]}].push_back(static_cast<int32_t>(g));
+        for (auto& [pair, nodes] : shared) {
+            InterfaceModel I;
+            I.region_a = pair.first;
+            I.region_b = pair.second;
+            I.nodes = nodes;
+            const auto& A = model.regions[I.region_a];
+            const auto& B = model.regions[I.region_b];
+            auto local = [](const RegionModel& R, int32_t g) {
+                return static_cast<int32_t>(std::lower_bound(R.nodes.begin(), R.nodes.end(), g) - R.nodes.begin());
+            };
+            std::vector<int32_t> candidates;
+            for (int32_t g : nodes) {
+                I.local_a.push_back(local(A, g));
+                I.local_b.push_back(local(B, g));
+                if (!anchored[g]) candidates.push_back(g);
+            }
+            const int k = std::min(A.kind == RegionKind::Deformable ? A.modes() : 1 << 30,
+                                   B.kind == RegionKind::Deformable ? B.modes() : 1 << 30);
+            const int cap = scene.max_constrained_nodes >= 0 ? scene.max_constrained_nodes
+                                                             : default_constrained_cap(k == (1 << 30) ? 6 : k);
+            const auto chosen = baking::spread_subset(mesh.nodes, candidates, cap);
+            for (int32_t g : chosen)
+                I.constrained.push_back(static_cast<int32_t>(std::find(nodes.begin(), nodes.end(), g) - nodes.begin()));
+            std::sort(I.constrained.begin(), I.constrained.end());
+            model.interfaces.push_back(std::move(I));
+        }
+    }
+    const double t_iface = seconds_since(t0);
+
+    // Render mesh + embedding.
+    progress("embedding", 0.95);
+    t0 = Clock::now();
+    if (surface) {
+        model.render.from_tet_boundary = false;
+        model.info.surface_source = surface->source;
+        model.render.rest = surface->vertices;
+        model.render.triangles = surface->triangles;
+        const auto emb = baking::embed_points(mesh.nodes, mesh.tets, surface->vertices);
+        model.render.embedding.resize(emb.size());
+        model.render.node_of_vertex.assign(emb.size(), -1);
+        double maxd = 0;
+        for (size_t v = 0; v < emb.size(); ++v) {
+            auto& ev = model.render.embedding[v];
+            ev.tet = emb[v].tet;
+            ev.region = model.tet_region[ev.tet];
+            ev.distance = emb[v].distance;
+            maxd = std::max(maxd, ev.distance);
+            const auto& R = model.regions[ev.region];
+            for (int j = 0; j < 4; ++j) {
+                const int32_t g = mesh.tets[ev.tet][j];
+                const int32_t l = static_cast<int32_t>(std::lower_bound(R.nodes.begin(), R.nodes.end(), g) - R.nodes.begin());
+                ev.copy[j] = l;  // made global after finalize() knows copy offsets
+                ev.weight[j] = emb[v].bary[j];
+            }
+        }
+        if (maxd > 0) model.info.warnings.push_back("surface: max distance of a vertex outside the tet mesh " + std::to_string(maxd) + " m");
+    } else {
+        model.render.from_tet_boundary = true;
+        const auto faces = boundary_faces(mesh);
+        std::vector<int32_t> vmap(mesh.nodes.size(), -1);
+        for (const auto& f : faces) {
+            std::array<int32_t, 3> t{};
+            for (int a = 0; a < 3; ++a) {
+                if (vmap[f[a]] < 0) {
+                    vmap[f[a]] = static_cast<int32_t>(model.render.rest.size());
+                    model.render.rest.push_back(mesh.nodes[f[a]]);
+                    model.render.node_of_vertex.push_back(f[a]);
+                }
+                t[a] = vmap[f[a]];
+            }
+            model.render.triangles.push_back(t);
+        }
+        model.render.embedding.resize(model.render.rest.size());
+    }
+    const double t_embed = seconds_since(t0);
+
+    // Derive offsets, then fix up render copies (local -> global copy index).
+    {
+        // finalize() checks render copies against total copies; compute offsets first.
+        int coff = 0;
+        for (auto& R : model.regions) R.copy_offset = coff, coff += R.local_nodes();
+        if (surface) {
+            for (auto& ev : model.render.embedding)
+                for (int j = 0; j < 4; ++j) ev.copy[j] += model.regions[ev.region].copy_offset;
+        } else {
+            for (size_t v = 0; v < model.render.rest.size(); ++v) {
+                const int32_t g = model.render.node_of_vertex[v];
+                auto& ev = model.render.embedding[v];
+                // the node's copies (interface node: mean of copies), up to 4
+                std::vector<std::pair<int, int>> copies;
+                for (size_t r = 0; r < model.regions.size(); ++r) {
+                    const auto& R = model.regions[r];
+                    auto it = std::lower_bound(R.nodes.begin(), R.nodes.end(), g);
+                    if (it != R.nodes.end() && *it == g) copies.emplace_back(static_cast<int>(r), static_cast<int>(it - R.nodes.begin()));
+                }
+                const int c = std::min<int>(4, static_cast<int>(copies.size()));
+                ev.region = copies[0].first;
+                for (int j = 0; j < 4; ++j) {
+                    const auto [r, l] = copies[std::min(j, c - 1)];
+                    ev.copy[j] = model.regions[r].copy_offset + l;
+                    ev.weight[j] = j < c ? 1.0 / c : 0.0;
+                }
+            }
+        }
+    }
+    if (auto st = model.finalize(); !st) throw BakeError{st.message()};
+    const int free = model.free_dofs();
+    if (model.boundary_rank > 0 && free < 6)
+        model.info.warnings.push_back("boundary constraints leave only " + std::to_string(free) +
+                                      " free reduced DOFs: lower interface.max_constrained_nodes or keep more modes");
+    model.info.stage_seconds = {{"regions", t_regions}, {"assembly", t_asm}, {"eigensolve", t_eig},
+                                {"psi", t_psi},         {"interfaces", t_iface}, {"embedding", t_embed}};
+    model.info.total_seconds = seconds_since(t_start);
+    progress("done", 1.0);
+    return model;
+}
+
+}  // namespace
+
+Result<Model> bake(const TetMesh& mesh, const SurfaceMesh* surface, const SceneDesc& scene, const BakeOptions& options) {
+    try {
+        return bake_impl(mesh, surface, scene, options);
+    } catch (const BakeError& e) {
+        return Result<Model>::failure(e.what);
+    } catch (const std::exception& e) {
+        return Result<Model>::failure(std::string("bake failed: ") + e.what());
+    }
+}
+
+Result<Model> bake_scene(const SceneDesc& scene, const BakeOptions& options) {
+    MeshReport rep;
+    auto mesh = read_tet_mesh(scene.mesh, &rep);
+    if (!mesh) return mesh.status();
+    std::optional<SurfaceMesh> surf;
+    if (!scene.surface.empty()) {
+        auto s = read_surface(scene.surface);
+        if (!s) return s.status();
+        surf = std::move(s.value());
+    }
+    return bake(*mesh, surf ? &*surf : nullptr, scene, options);
+}
+
+}  // namespace hm

@@ -1,0 +1,233 @@
+// `hybridmodal simulate SCENE.json`: bake (or load) the model, run the scene's
+// actions for N frames, print one JSON object with timings and quality figures.
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "cli/commands.hpp"
+#include "hybridmodal/bake.hpp"
+#include "hybridmodal/world.hpp"
+
+namespace hm::cli {
+namespace {
+
+struct SimArgs {
+    std::string scene, model, out, obj_dir, integrator;
+    int frames = 100, every = 0;
+    double dt = 0;
+    bool no_warp = false;
+};
+
+Status check_model_matches(const Model& m, const SceneDesc& s) {
+    if (m.regions.size() != s.regions.size())
+        return Status::error("model has " + std::to_string(m.regions.size()) + " regions, the scene " + std::to_string(s.regions.size()));
+    for (size_t r = 0; r < s.regions.size(); ++r)
+        if (m.regions[r].name != s.regions[r].name)
+            return Status::error("model region " + std::to_string(r) + " is '" + m.regions[r].name + "', the scene's is '" +
+                                 s.regions[r].name + "'");
+    return Status::ok();
+}
+
+void write_obj(const std::string& path, const HostVertices& hv, const Model& m) {
+    std::ofstream f(path);
+    for (int v = 0; v < hv.vertices; ++v)
+        f << "v " << hv.positions[3 * v] << " " << hv.positions[3 * v + 1] << " " << hv.positions[3 * v + 2] << "\n";
+    for (int v = 0; v < hv.vertices && !hv.normals.empty(); ++v)
+        f << "vn " << hv.normals[3 * v] << " " << hv.normals[3 * v + 1] << " " << hv.normals[3 * v + 2] << "\n";
+    for (const auto& t : m.render.triangles) f << "f " << t[0] + 1 << "//" << t[0] + 1 << " " << t[1] + 1 << "//" << t[1] + 1 << " " << t[2] + 1 << "//" << t[2] + 1 << "\n";
+}
+
+int run_simulate(const SimArgs& a) {
+    auto sc = load_scene(a.scene);
+    if (!sc) {
+        std::cerr << "hybridmodal simulate: " << sc.message() << "\n";
+        return 1;
+    }
+    SceneDesc scene = std::move(sc.value());
+    if (a.frames <= 0) {
+        std::cerr << "hybridmodal simulate: --frames must be positive\n";
+        return 1;
+    }
+    Result<Model> model = a.model.empty() ? bake_scene(scene) : load_model(a.model);
+    if (!model) {
+        std::cerr << "hybridmodal simulate: " << model.message() << "\n";
+        return 1;
+    }
+    if (auto st = check_model_matches(*model, scene); !st) {
+        std::cerr << "hybridmodal simulate: " << a.model << " does not match " << a.scene << ": " << st.message() << "\n";
+        return 1;
+    }
+    auto shared = std::make_shared<const Model>(std::move(model.value()));
+    const Model& m = *shared;
+    SimulationDesc sim = scene.simulation;
+    if (a.dt > 0) sim.dt = a.dt;
+    if (!a.integrator.empty()) {
+        if (a.integrator == "backward_euler") sim.integrator = Integrator::BackwardEuler;
+        else if (a.integrator == "newmark") sim.integrator = Integrator::Newmark;
+        else {
+            std::cerr << "hybridmodal simulate: --integrator must be backward_euler or newmark\n";
+            return 1;
+        }
+    }
+    if (a.no_warp) sim.warping = false;
+    WorldDesc wd;
+    wd.gravity = sim.gravity;
+    World world(wd);
+    BodyDesc bd;
+    bd.integrator = sim.integrator;
+    bd.alpha = sim.alpha;
+    bd.beta = sim.beta;
+    bd.warping = sim.warping;
+    auto body = world.create_body(shared, bd);
+    if (!body) {
+        std::cerr << "hybridmodal simulate: " << body.message() << "\n";
+        return 1;
+    }
+    // Resolve actions.
+    struct Live {
+        const ActionDesc* a;
+        std::vector<int> nodes;
+        ConstraintId c;
+        int region = -1;
+    };
+    std::vector<Live> live;
+    for (const auto& act : scene.actions) {
+        Live l{&act, {}, {}, -1};
+        if (act.type == ActionDesc::Type::Force) {
+            for (size_t i = 0; i < m.rest_positions.size(); ++i)
+                if (act.box.contains(m.rest_positions[i])) l.nodes.push_back(static_cast<int>(i));
+            if (l.nodes.empty()) std::cerr << "hybridmodal simulate: warning: a force action's box holds no nodes\n";
+        } else if (act.type == ActionDesc::Type::Drag) {
+            int best = 0;
+            for (size_t i = 0; i < m.rest_positions.size(); ++i)
+                if ((m.rest_positions[i] - act.near).norm() < (m.rest_positions[best] - act.near).norm()) best = static_cast<int>(i);
+            l.nodes.push_back(best);
+            const double k = act.soft ? (act.stiffness > 0 ? act.stiffness : 1e3) : 0.0;
+            auto c = world.add_position_constraint(*body, best, eval_keys(act.keys, 0.0), k);
+            if (!c) {
+                std::cerr << "hybridmodal simulate: " << c.message() << "\n";
+                return 1;
+            }
+            l.c = *c;
+        } else {
+            for (size_t r = 0; r < m.regions.size(); ++r)
+                if (m.regions[r].name == act.region) l.region = static_cast<int>(r);
+            if (l.region < 0) {
+                std::cerr << "hybridmodal simulate: orient action: no region '" << act.region << "'\n";
+                return 1;
+            }
+            auto c = world.add_region_orientation_constraint(*body, l.region, eval_keys(act.keys, 0.0));
+            if (!c) {
+                std::cerr << "hybridmodal simulate: " << c.message() << "\n";
+                return 1;
+            }
+            l.c = *c;
+        }
+        live.push_back(std::move(l));
+    }
+    if (!a.obj_dir.empty()) std::filesystem::create_directories(a.obj_dir);
+    std::vector<double> step_ms, frame_ms;
+    double max_dev = 0, max_distortion = 0, max_residual = 0;
+    nlohmann::json traj;
+    traj["nodes"] = m.rest_positions.size();
+    traj["frames"] = nlohmann::json::array();
+    std::vector<Eigen::Vector3d> pos;
+    HostVertices hv;
+    auto record = [&](int frame, double t) {
+        world.node_positions(*body, pos);
+        nlohmann::json f;
+        f["frame"] = frame;
+        f["t"] = t;
+        auto& P = f["positions"];
+        P = nlohmann::json::array();
+        for (const auto& p : pos) P.push_back({p.x(), p.y(), p.z()});
+        traj["frames"].push_back(std::move(f));
+    };
+    for (int frame = 1; frame <= a.frames; ++frame) {
+        const double t0 = (frame - 1) * sim.dt, t1 = frame * sim.dt;
+        for (auto& l : live) {
+            if (l.a->type == ActionDesc::Type::Force) {
+                if (t0 >= l.a->start && t0 < l.a->end)
+                    for (int n : l.nodes) world.add_node_force(*body, n, l.a->force);
+            } else {
+                world.set_constraint_target(l.c, eval_keys(l.a->keys, t1));
+            }
+        }
+        const auto c0 = std::chrono::steady_clock::now();
+        if (auto st = world.step(sim.dt); !st) {
+            std::cerr << "hybridmodal simulate: frame " << frame << ": " << st.message() << "\n";
+            return 1;
+        }
+        const auto c1 = std::chrono::steady_clock::now();
+        world.render_vertices(*body, hv);
+        const auto c2 = std::chrono::steady_clock::now();
+        step_ms.push_back(std::chrono::duration<double, std::milli>(c1 - c0).count());
+        frame_ms.push_back(std::chrono::duration<double, std::milli>(c2 - c0).count());
+        auto s = world.stats(*body);
+        max_dev = std::max(max_dev, s->boundary_deviation);
+        max_distortion = std::max(max_distortion, s->rigid_distortion);
+        max_residual = std::max(max_residual, s->constraint_residual);
+        if (!a.out.empty() && ((a.every > 0 && frame % a.every == 0) || frame == a.frames)) record(frame, t1);
+        if (!a.obj_dir.empty()) {
+            char name[64];
+            std::snprintf(name, sizeof name, "frame_%05d.obj", frame);
+            write_obj((std::filesystem::path(a.obj_dir) / name).string(), hv, m);
+        }
+    }
+    auto summary = [](std::vector<double> v) {
+        std::sort(v.begin(), v.end());
+        double mean = 0;
+        for (double x : v) mean += x;
+        mean /= static_cast<double>(v.size());
+        const double p99 = v[std::min(v.size() - 1, static_cast<size_t>(0.99 * static_cast<double>(v.size())))];
+        return nlohmann::json{{"mean", mean}, {"median", v[v.size() / 2]}, {"p99", p99}};
+    };
+    const auto st = world.stats(*body);
+    nlohmann::json out;
+    out["frames"] = a.frames;
+    out["dt"] = sim.dt;
+    out["integrator"] = sim.integrator == Integrator::Newmark ? "newmark" : "backward_euler";
+    out["warping"] = sim.warping;
+    out["step_ms"] = summary(step_ms);
+    out["frame_ms"] = summary(frame_ms);
+    out["max_boundary_deviation"] = m.bbox_diagonal > 0 ? max_dev / m.bbox_diagonal : max_dev;
+    out["max_rigid_distortion"] = max_distortion;
+    out["max_constraint_residual"] = max_residual;
+    out["final_energy"] = {{"kinetic", st->kinetic_energy},
+                           {"elastic", st->elastic_energy},
+                           {"gravity", st->potential_energy},
+                           {"total", st->kinetic_energy + st->elastic_energy + st->potential_energy}};
+    out["free_dofs"] = st->free_dofs;
+    std::cout << out.dump(2) << "\n";
+    if (!a.out.empty()) {
+        std::ofstream f(a.out);
+        if (!f) {
+            std::cerr << "hybridmodal simulate: cannot write " << a.out << "\n";
+            return 1;
+        }
+        f << traj.dump() << "\n";
+    }
+    return 0;
+}
+
+}  // namespace
+
+void add_simulate(CLI::App& app, int& rc) {
+    auto a = std::make_shared<SimArgs>();
+    auto* c = app.add_subcommand("simulate", "run a scene's simulation and actions");
+    c->add_option("scene", a->scene, "SCENE.json")->required();
+    c->add_option("--model", a->model, "pre-baked MODEL.hmodel (default: bake the scene)");
+    c->add_option("--frames", a->frames, "frames to simulate")->required();
+    c->add_option("--dt", a->dt, "time step [s] (default: the scene's)");
+    c->add_option("--integrator", a->integrator, "backward_euler | newmark");
+    c->add_flag("--no-warp", a->no_warp, "pure linear modal dynamics");
+    c->add_option("--out", a->out, "trajectory JSON (world positions of the input nodes)");
+    c->add_option("--every", a->every, "also record every Nth frame in --out");
+    c->add_option("--obj-dir", a->obj_dir, "write the render mesh per frame as OBJ");
+    c->callback([a, &rc] { rc = run_simulate(*a); });
+}
+
+}  // namespace hm::cli

@@ -1,0 +1,9 @@
+// Subcommands of the `hybridmodal` tool.
+#pragma once
+#include <CLI/CLI.hpp>
+
+namespace hm::cli {
+void add_bake(CLI::App& app, int& rc);
+void add_info(CLI::App& app, int& rc);
+void add_simulate(CLI::App& app, int& rc);
+}  // namespace hm::cli

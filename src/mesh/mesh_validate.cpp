@@ -1,0 +1,236 @@
+// hybridmodal — tet-mesh validation, format dispatch and boundary extraction.
+//
+// validate_tet_mesh names nodes and tets by 0-based index. The readers name them
+// by the ids of their file instead (TetGen index, Gmsh tag), see MeshIds.
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <exception>
+#include <filesystem>
+#include <numeric>
+
+#include <Eigen/Geometry>
+
+#include "hybridmodal/mesh.hpp"
+#include "mesh/mesh_internal.hpp"
+#include "mesh/text_reader.hpp"
+
+namespace hm {
+namespace {
+
+using Key = std::array<int32_t, 4>;
+
+/// 6 x signed volume of a tet.
+double six_volume(const TetMesh& m, const std::array<int32_t, 4>& t) {
+    const Eigen::Vector3d& x0 = m.nodes[static_cast<std::size_t>(t[0])];
+    return (m.nodes[static_cast<std::size_t>(t[1])] - x0)
+        .cross(m.nodes[static_cast<std::size_t>(t[2])] - x0)
+        .dot(m.nodes[static_cast<std::size_t>(t[3])] - x0);
+}
+
+struct UnionFind {
+    std::vector<int32_t> parent;
+    explicit UnionFind(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0); }
+    int32_t find(int32_t a) {
+        while (parent[static_cast<std::size_t>(a)] != a) {
+            auto& p = parent[static_cast<std::size_t>(a)];
+            p = parent[static_cast<std::size_t>(p)];
+            a = p;
+        }
+        return a;
+    }
+    void unite(int32_t a, int32_t b) { parent[static_cast<std::size_t>(find(a))] = find(b); }
+};
+
+class Validator {
+public:
+    Validator(const TetMesh& mesh, const detail::MeshIds& ids) : m_(mesh), ids_(ids) {
+        const std::string& src = mesh.source.empty() ? std::string("mesh") : mesh.source;
+        node_file_ = detail::printable(ids.node_file.empty() ? src : ids.node_file, 400);
+        tet_file_ = detail::printable(ids.tet_file.empty() ? src : ids.tet_file, 400);
+        src_ = detail::printable(src, 400);
+    }
+
+    Status run(MeshReport* report) {
+        if (m_.tets.empty()) return Status::error(tet_file_ + ": mesh has no tets");
+        if (!m_.tet_attribute.empty() && m_.tet_attribute.size() != m_.tets.size()) {
+            return Status::error(tet_file_ + ": " + std::to_string(m_.tet_attribute.size()) +
+                                 " tet attributes for " + std::to_string(m_.tets.size()) + " tets");
+        }
+        for (std::size_t i = 0; i < m_.nodes.size(); ++i) {
+            if (!m_.nodes[i].allFinite()) return node_error(i, ": coordinate is not finite");
+        }
+        for (std::size_t i = 0; i < m_.tets.size(); ++i) {
+            if (auto s = check_tet(i); !s) return s;
+        }
+        if (auto s = check_duplicates(); !s) return s;
+        std::vector<char> used(m_.nodes.size(), 0);
+        for (const auto& t : m_.tets) {
+            for (const int32_t v : t) used[static_cast<std::size_t>(v)] = 1;
+        }
+        for (std::size_t i = 0; i < used.size(); ++i) {
+            if (!used[i]) return node_error(i, " is not used by any tet");
+        }
+        const int pieces = count_components();
+        if (report != nullptr) {
+            *report = MeshReport{};
+            report->components = pieces;
+            if (pieces > 1) report->warnings.push_back(src_ + ": " + std::to_string(pieces) + " disconnected pieces");
+        }
+        return Status::ok();
+    }
+
+private:
+    Status node_error(std::size_t i, const std::string& what) const {
+        return Status::error(node_file_ + ": node " + std::to_string(ids_.node(i)) + what);
+    }
+    Status tet_error(std::size_t i, const std::string& what) const {
+        return Status::error(tet_file_ + ": tet " + std::to_string(ids_.tet(i)) + ": " + what);
+    }
+
+    Status check_tet(std::size_t i) const {
+        const auto& t = m_.tets[i];
+        for (std::size_t a = 0; a < 4; ++a) {
+            if (t[a] < 0 || static_cast<std::size_t>(t[a]) >= m_.nodes.size()) {
+                return tet_error(i, "node index " + std::to_string(t[a]) + " out of range (mesh has " +
+                                        std::to_string(m_.nodes.size()) + " nodes)");
+            }
+            for (std::size_t b = 0; b < a; ++b) {
+                if (t[a] == t[b]) {
+                    return tet_error(i, "node " + std::to_string(ids_.node(static_cast<std::size_t>(t[a]))) +
+                                            " appears twice");
+                }
+            }
+        }
+        double longest = 0;
+        for (std::size_t a = 0; a < 4; ++a) {
+            for (std::size_t b = a + 1; b < 4; ++b) {
+                longest = std::max(longest, (m_.nodes[static_cast<std::size_t>(t[a])] -
+                                             m_.nodes[static_cast<std::size_t>(t[b])]).norm());
+            }
+        }
+        const double v6 = six_volume(m_, t);
+        if (!(std::abs(v6) > 1e-12 * longest * longest * longest)) {
+            return tet_error(i, "degenerate (volume " + detail::format_number(v6 / 6) + ")");
+        }
+        if (v6 < 0) return tet_error(i, "inverted (volume " + detail::format_number(v6 / 6) + ")");
+        return Status::ok();
+    }
+
+    Status check_duplicates() const {
+        std::vector<std::pair<Key, std::size_t>> keys(m_.tets.size());
+        for (std::size_t i = 0; i < m_.tets.size(); ++i) {
+            keys[i] = {m_.tets[i], i};
+            std::sort(keys[i].first.begin(), keys[i].first.end());
+        }
+        std::sort(keys.begin(), keys.end());
+        for (std::size_t i = 1; i < keys.size(); ++i) {
+            if (keys[i].first == keys[i - 1].first) {
+                return tet_error(keys[i].second, "same nodes as tet " + std::to_string(ids_.tet(keys[i - 1].second)));
+            }
+        }
+        return Status::ok();
+    }
+
+    int count_components() const {
+        UnionFind uf(m_.nodes.size());
+        for (const auto& t : m_.tets) {
+            for (std::size_t a = 1; a < 4; ++a) uf.unite(t[0], t[a]);
+        }
+        int pieces = 0;
+        for (std::size_t i = 0; i < m_.nodes.size(); ++i) {
+            if (uf.find(static_cast<int32_t>(i)) == static_cast<int32_t>(i)) ++pieces;
+        }
+        return pieces;
+    }
+
+    const TetMesh& m_;
+    const detail::MeshIds& ids_;
+    std::string node_file_, tet_file_, src_;
+};
+
+std::string lower_extension(const std::string& path) {
+    std::string ext = std::filesystem::path(path).extension().string();
+    for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return ext;
+}
+
+}  // namespace
+
+namespace detail {
+Status validate_tet_mesh_ids(const TetMesh& mesh, MeshReport* report, const MeshIds& ids) {
+    try {
+        return Validator(mesh, ids).run(report);
+    } catch (const std::exception& e) {
+        return Status::error(printable(mesh.source, 400) + ": validation failed (" + printable(e.what(), 200) + ")");
+    }
+}
+}  // namespace detail
+
+Status validate_tet_mesh(const TetMesh& mesh, MeshReport* report) {
+    return detail::validate_tet_mesh_ids(mesh, report, detail::MeshIds{});
+}
+
+Result<TetMesh> read_tet_mesh(const std::string& path, MeshReport* report) {
+    try {
+        const std::string ext = lower_extension(path);
+        if (ext == ".node") return detail::read_tetgen_report(path, "", report);
+        if (ext == ".ele") {
+            const std::string node = std::filesystem::path(path).replace_extension(".node").string();
+            return detail::read_tetgen_report(node, path, report);
+        }
+        if (ext == ".msh") return detail::read_gmsh_report(path, report);
+        return Status::error(detail::printable(path, 400) +
+                             ": unsupported mesh format (expected .node, .ele or .msh)");
+    } catch (const std::exception& e) {
+        return Status::error(detail::printable(path, 400) + ": " + detail::printable(e.what(), 200));
+    }
+}
+
+std::vector<std::array<int32_t, 3>> boundary_faces(const TetMesh& mesh) {
+    // Faces of a positively oriented tet (0,1,2,3), each counter-clockwise seen
+    // from outside: the opposite node lies on the negative side of the normal.
+    static constexpr int kFace[4][3] = {{1, 2, 3}, {0, 3, 2}, {0, 1, 3}, {0, 2, 1}};
+    std::vector<std::array<int32_t, 3>> out;
+    try {
+        const auto n = static_cast<int64_t>(mesh.nodes.size());
+        struct Entry {
+            std::array<int32_t, 3> key;
+            std::size_t id;  // tet * 4 + local face
+        };
+        std::vector<Entry> entries;
+        entries.reserve(mesh.tets.size() * 4);
+        for (std::size_t i = 0; i < mesh.tets.size(); ++i) {
+            const auto& t = mesh.tets[i];
+            if (std::any_of(t.begin(), t.end(), [n](int32_t v) { return v < 0 || v >= n; })) continue;
+            for (std::size_t f = 0; f < 4; ++f) {
+                std::array<int32_t, 3> key{t[kFace[f][0]], t[kFace[f][1]], t[kFace[f][2]]};
+                std::sort(key.begin(), key.end());
+                entries.push_back({key, i * 4 + f});
+            }
+        }
+        std::sort(entries.begin(), entries.end(),
+                  [](const Entry& a, const Entry& b) { return a.key < b.key || (a.key == b.key && a.id < b.id); });
+        std::vector<std::size_t> single;
+        for (std::size_t i = 0; i < entries.size();) {
+            std::size_t j = i + 1;
+            while (j < entries.size() && entries[j].key == entries[i].key) ++j;
+            if (j == i + 1) single.push_back(entries[i].id);
+            i = j;
+        }
+        std::sort(single.begin(), single.end());
+        out.reserve(single.size());
+        for (const std::size_t id : single) {
+            const auto& t = mesh.tets[id / 4];
+            const int* f = kFace[id % 4];
+            std::array<int32_t, 3> tri{t[f[0]], t[f[1]], t[f[2]]};
+            if (six_volume(mesh, t) < 0) std::swap(tri[1], tri[2]);  // keep outward for inverted input
+            out.push_back(tri);
+        }
+    } catch (const std::exception&) {
+        out.clear();
+    }
+    return out;
+}
+
+}  // namespace hm

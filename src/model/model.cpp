@@ -1,0 +1,168 @@
+// Model::finalize — derived data (offsets, node copies, embeddings, the fortified
+// boundary-constraint matrix G) and consistency checks of stored data.
+#include <Eigen/Dense>
+#include <Eigen/SVD>
+#include <cmath>
+
+#include "hybridmodal/mesh.hpp"
+#include "hybridmodal/model.hpp"
+
+namespace hm {
+
+int Model::region_of_node(int node) const {
+    if (node < 0 || node >= static_cast<int>(node_copies.size()) || node_copies[node].empty()) return -1;
+    return node_copies[node].front().first;
+}
+
+int Model::local_index(int region, int node) const {
+    if (node < 0 || node >= static_cast<int>(node_copies.size())) return -1;
+    for (const auto& [r, l] : node_copies[node])
+        if (r == region) return l;
+    return -1;
+}
+
+namespace {
+bool finite(const Eigen::MatrixXd& m) { return m.allFinite(); }
+}  // namespace
+
+Status Model::finalize() {
+    const int n = static_cast<int>(rest_positions.size());
+    if (n == 0 || tets.empty() || regions.empty()) return Status::error("model: empty (no nodes, tets or regions)");
+    if (tet_region.size() != tets.size()) return Status::error("model: tet_region size mismatch");
+    for (const auto& p : rest_positions)
+        if (!p.allFinite()) return Status::error("model: non-finite rest position");
+    for (size_t e = 0; e < tets.size(); ++e) {
+        for (int a = 0; a < 4; ++a)
+            if (tets[e][a] < 0 || tets[e][a] >= n) return Status::error("model: tet " + std::to_string(e) + " node index out of range");
+        if (tet_region[e] < 0 || tet_region[e] >= static_cast<int>(regions.size()))
+            return Status::error("model: tet " + std::to_string(e) + " region index out of range");
+    }
+    node_copies.assign(n, {});
+    copy_region.clear();
+    copy_local.clear();
+    int off = 0, coff = 0;
+    for (size_t r = 0; r < regions.size(); ++r) {
+        auto& R = regions[r];
+        const int nl = R.local_nodes();
+        const int k = R.modes();
+        const std::string where = "model: region " + std::to_string(r) + " '" + R.name + "': ";
+        if (R.phi.rows() != 3 * nl || R.psi.rows() != 3 * nl || R.phi.cols() != k || R.psi.cols() != k)
+            return Status::error(where + "basis size mismatch");
+        if (static_cast<int>(R.anchored.size()) != nl || R.node_mass.size() != nl)
+            return Status::error(where + "per-node data size mismatch");
+        if (!finite(R.phi) || !finite(R.psi) || !R.eigenvalues.allFinite() || !R.node_mass.allFinite())
+            return Status::error(where + "non-finite basis data");
+        if (R.rigid_modes < 0 || R.rigid_modes > k) return Status::error(where + "bad rigid mode count");
+        for (int i = 0; i < nl; ++i) {
+            const int g = R.nodes[i];
+            if (g < 0 || g >= n) return Status::error(where + "node index out of range");
+            if (!node_copies[g].empty() && node_copies[g].back().first == static_cast<int>(r))
+                return Status::error(where + "duplicate node");
+            node_copies[g].emplace_back(static_cast<int>(r), i);
+            copy_region.push_back(static_cast<int>(r));
+            copy_local.push_back(i);
+        }
+        for (int t : R.tets)
+            if (t < 0 || t >= static_cast<int>(tets.size())) return Status::error(where + "tet index out of range");
+        R.offset = off;
+        R.copy_offset = coff;
+        off += k;
+        coff += nl;
+    }
+    total_modes = off;
+    total_copies = coff;
+    for (int i = 0; i < n; ++i)
+        if (node_copies[i].empty()) return Status::error("model: node " + std::to_string(i) + " belongs to no region");
+
+    node_embedding.assign(n, {});
+    for (int i = 0; i < n; ++i) {
+        auto& ev = node_embedding[i];
+        const int c = std::min<int>(4, static_cast<int>(node_copies[i].size()));
+        ev.region = node_copies[i][0].first;
+        ev.tet = -1;
+        for (int j = 0; j < 4; ++j) {
+            const auto [r, l] = node_copies[i][std::min(j, c - 1)];
+            ev.copy[j] = regions[r].copy_offset + l;
+            ev.weight[j] = j < c ? 1.0 / c : 0.0;
+        }
+    }
+
+    // interfaces
+    for (size_t f = 0; f < interfaces.size(); ++f) {
+        const auto& I = interfaces[f];
+        const int nr = static_cast<int>(regions.size());
+        const std::string where = "model: interface " + std::to_string(f) + ": ";
+        if (I.region_a < 0 || I.region_a >= nr || I.region_b < 0 || I.region_b >= nr || I.region_a == I.region_b)
+            return Status::error(where + "bad region index");
+        if (I.local_a.size() != I.nodes.size() || I.local_b.size() != I.nodes.size())
+            return Status::error(where + "size mismatch");
+        for (size_t j = 0; j < I.nodes.size(); ++j) {
+            if (I.local_a[j] < 0 || I.local_a[j] >= regions[I.region_a].local_nodes() || I.local_b[j] < 0 ||
+                I.local_b[j] >= regions[I.region_b].local_nodes())
+                return Status::error(where + "local index out of range");
+            if (regions[I.region_a].nodes[I.local_a[j]] != I.nodes[j] || regions[I.region_b].nodes[I.local_b[j]] != I.nodes[j])
+                return Status::error(where + "local index does not match node");
+        }
+        for (int c : I.constrained)
+            if (c < 0 || c >= static_cast<int>(I.nodes.size())) return Status::error(where + "constrained index out of range");
+    }
+    // render embedding
+    const int rv = static_cast<int>(render.rest.size());
+    if (static_cast<int>(render.embedding.size()) != rv) return Status::error("model: render embedding size mismatch");
+    if (!render.node_of_vertex.empty() && static_cast<int>(render.node_of_vertex.size()) != rv)
+        return Status::error("model: render node map size mismatch");
+    for (const auto& t : render.triangles)
+        for (int a = 0; a < 3; ++a)
+            if (t[a] < 0 || t[a] >= rv) return Status::error("model: render triangle index out of range");
+    for (const auto& ev : render.embedding)
+        for (int j = 0; j < 4; ++j)
+            if (ev.copy[j] < 0 || ev.copy[j] >= total_copies || !std::isfinite(ev.weight[j]))
+                return Status::error("model: render embedding copy out of range");
+
+    // bounding box
+    Eigen::Vector3d lo = rest_positions[0], hi = rest_positions[0];
+    for (const auto& p : rest_positions) {
+        lo = lo.cwiseMin(p);
+        hi = hi.cwiseMax(p);
+    }
+    bbox_diagonal = (hi - lo).norm();
+
+    // tet-mesh boundary for normals of the tet-node target
+    TetMesh tm;
+    tm.nodes = rest_positions;
+    tm.tets = tets;
+    boundary_triangles = boundary_faces(tm);
+
+    // fortified boundary constraints
+    int rows = 0;
+    for (const auto& I : interfaces) rows += 6 * static_cast<int>(I.constrained.size());
+    boundary_G_raw.setZero(rows, total_modes);
+    const double L = bbox_diagonal > 0 ? bbox_diagonal : 1.0;  // rotation rows in metres for rank decisions
+    int row = 0;
+    for (const auto& I : interfaces) {
+        const auto& A = regions[I.region_a];
+        const auto& B = regions[I.region_b];
+        for (int c : I.constrained) {
+            const int la = I.local_a[c], lb = I.local_b[c];
+            boundary_G_raw.block(row, A.offset, 3, A.modes()) = A.phi.middleRows(3 * la, 3);
+            boundary_G_raw.block(row, B.offset, 3, B.modes()) = -B.phi.middleRows(3 * lb, 3);
+            boundary_G_raw.block(row + 3, A.offset, 3, A.modes()) = L * A.psi.middleRows(3 * la, 3);
+            boundary_G_raw.block(row + 3, B.offset, 3, B.modes()) = -L * B.psi.middleRows(3 * lb, 3);
+            row += 6;
+        }
+    }
+    boundary_rank = 0;
+    boundary_singular_values.resize(0);
+    boundary_G.resize(0, total_modes);
+    if (rows > 0 && total_modes > 0) {
+        Eigen::JacobiSVD<Eigen::MatrixXd> svd(boundary_G_raw, Eigen::ComputeThinV);
+        boundary_singular_values = svd.singularValues();
+        const double smax = boundary_singular_values.size() ? boundary_singular_values[0] : 0.0;
+        for (int i = 0; i < boundary_singular_values.size(); ++i)
+            if (boundary_singular_values[i] > 1e-9 * smax && boundary_singular_values[i] > 0) ++boundary_rank;
+        boundary_G = svd.matrixV().leftCols(boundary_rank).transpose();
+    }
+    return Status::ok();
+}
+
+}  // namespace hm

@@ -1,0 +1,431 @@
+// World: body and constraint slots with generation-checked handles, stepping,
+// read-back. Every API call validates its arguments and leaves the world
+// unchanged on error.
+#include <Eigen/Dense>
+#include <cmath>
+#include <thread>
+
+#include "hybridmodal/cpu_backend.hpp"
+#include "hybridmodal/warping.hpp"
+#include "hybridmodal/world.hpp"
+#include "runtime/body.hpp"
+
+namespace hm {
+
+struct World::Impl {
+    WorldDesc desc;
+    struct BodySlot {
+        std::optional<rt::Body> body;
+        uint32_t generation = 1;
+    };
+    struct ConstraintSlot {
+        std::optional<rt::Manip> c;
+        BodyId body;
+        uint32_t generation = 1;
+    };
+    std::vector<BodySlot> bodies;
+    std::vector<uint32_t> free_bodies;
+    std::vector<ConstraintSlot> constraints;
+    std::vector<uint32_t> free_constraints;
+    std::unique_ptr<ReconstructionBackend> backend = make_cpu_backend(1);
+
+    rt::Body* get(BodyId id) {
+        if (id.index == 0 || id.index > bodies.size()) return nullptr;
+        auto& s = bodies[id.index - 1];
+        return (s.body && s.generation == id.generation) ? &*s.body : nullptr;
+    }
+    const rt::Body* get(BodyId id) const { return const_cast<Impl*>(this)->get(id); }
+    Result<ConstraintId> add_constraint(BodyId id, const rt::Manip& c);
+    ConstraintSlot* getc(ConstraintId id) {
+        if (id.index == 0 || id.index > constraints.size()) return nullptr;
+        auto& s = constraints[id.index - 1];
+        return (s.c && s.generation == id.generation) ? &s : nullptr;
+    }
+};
+
+namespace {
+std::string bad_body(BodyId id) {
+    return "unknown or destroyed body handle (index " + std::to_string(id.index) + ", generation " +
+           std::to_string(id.generation) + ")";
+}
+bool finite3(const Eigen::Vector3d& v) { return v.allFinite(); }
+}  // namespace
+
+World::World(const WorldDesc& desc) : impl_(std::make_unique<Impl>()) { impl_->desc = desc; }
+World::~World() = default;
+World::World(World&&) noexcept = default;
+World& World::operator=(World&&) noexcept = default;
+
+Result<BodyId> World::create_body(ModelPtr model, const BodyDesc& desc) {
+    if (!model) return Result<BodyId>::failure("create_body: null model");
+    if (model->total_modes <= 0 && model->regions.empty()) return Result<BodyId>::failure("create_body: model is empty");
+    if (!desc.transform.matrix().allFinite()) return Result<BodyId>::failure("create_body: non-finite transform");
+    if (!std::isfinite(desc.alpha) || !std::isfinite(desc.beta) || desc.alpha < 0 || desc.beta < 0)
+        return Result<BodyId>::failure("create_body: damping alpha, beta must be finite and >= 0");
+    rt::Body b;
+    b.model = std::move(model);
+    b.desc = desc;
+    b.q = Eigen::VectorXd::Zero(b.model->total_modes);
+    b.v = Eigen::VectorXd::Zero(b.model->total_modes);
+    uint32_t slot;
+    if (!impl_->free_bodies.empty()) {
+        slot = impl_->free_bodies.back();
+        impl_->free_bodies.pop_back();
+    } else {
+        slot = static_cast<uint32_t>(impl_->bodies.size());
+        impl_->bodies.emplace_back();
+    }
+    impl_->bodies[slot].body = std::move(b);
+    return BodyId{slot + 1, impl_->bodies[slot].generation};
+}
+
+Status World::destroy_body(BodyId id) {
+    auto* b = impl_->get(id);
+    if (!b) return Status::error("destroy_body: " + bad_body(id));
+    for (uint32_t c : b->constraints) {
+        impl_->constraints[c].c.reset();
+        impl_->constraints[c].generation++;
+        impl_->free_constraints.push_back(c);
+    }
+    auto& s = impl_->bodies[id.index - 1];
+    s.body.reset();
+    s.generation++;
+    impl_->free_bodies.push_back(id.index - 1);
+    return Status::ok();
+}
+
+bool World::is_valid(BodyId id) const { return impl_->get(id) != nullptr; }
+int World::body_count() const {
+    int n = 0;
+    for (const auto& s : impl_->bodies) n += s.body ? 1 : 0;
+    return n;
+}
+std::vector<BodyId> World::bodies() const {
+    std::vector<BodyId> out;
+    for (size_t i = 0; i < impl_->bodies.size(); ++i)
+        if (impl_->bodies[i].body) out.push_back({static_cast<uint32_t>(i + 1), impl_->bodies[i].generation});
+    return out;
+}
+ModelPtr World::model(BodyId id) const {
+    const auto* b = impl_->get(id);
+    return b ? b->model : nullptr;
+}
+
+Status World::set_transform(BodyId id, const Eigen::Isometry3d& T) {
+    auto* b = impl_->get(id);
+    if (!b) return Status::error("set_transform: " + bad_body(id));
+    if (!T.matrix().allFinite()) return Status::error("set_transform: non-finite transform");
+    const Eigen::Matrix3d R = T.linear();
+    if ((R.transpose() * R - Eigen::Matrix3d::Identity()).norm() > 1e-6 || R.determinant() < 0)
+        return Status::error("set_transform: the linear part is not a rotation");
+    b->desc.transform = T;
+    return Status::ok();
+}
+Status World::set_warping(BodyId id, bool on) {
+    auto* b = impl_->get(id);
+    if (!b) return Status::error("set_warping: " + bad_body(id));
+    b->desc.warping = on;
+    return Status::ok();
+}
+Status World::set_damping(BodyId id, double alpha, double beta) {
+    auto* b = impl_->get(id);
+    if (!b) return Status::error("set_damping: " + bad_body(id));
+    if (!std::isfinite(alpha) || !std::isfinite(beta) || alpha < 0 || beta < 0)
+        return Status::error("set_damping: alpha, beta must be finite and >= 0");
+    b->desc.alpha = alpha;
+    b->desc.beta = beta;
+    return Status::ok();
+}
+Status World::set_integrator(BodyId id, Integrator in) {
+    auto* b = impl_->get(id);
+    if (!b) return Status::error("set_integrator: " + bad_body(id));
+    b->desc.integrator = in;
+    return Status::ok();
+}
+void World::set_gravity(const Eigen::Vector3d& g) {
+    if (g.allFinite()) impl_->desc.gravity = g;
+}
+
+Status World::get_state(BodyId id, Eigen::VectorXd& q, Eigen::VectorXd& v) const {
+    const auto* b = impl_->get(id);
+    if (!b) return Status::error("get_state: " + bad_body(id));
+    q = b->q;
+    v = b->v;
+    return Status::ok();
+}
+Status World::set_state(BodyId id, const Eigen::VectorXd& q, const Eigen::VectorXd& v) {
+    auto* b = impl_->get(id);
+    if (!b) return Status::error("set_state: " + bad_body(id));
+    if (q.size() != b->q.size() || v.size() != b->v.size())
+        return Status::error("set_state: expected " + std::to_string(b->q.size()) + " reduced coordinates, got " +
+                             std::to_string(q.size()) + " / " + std::to_string(v.size()));
+    if (!q.allFinite() || !v.allFinite()) return Status::error("set_state: non-finite state");
+    b->q = q;
+    b->v = v;
+    return Status::ok();
+}
+
+Status World::add_node_force(BodyId id, int node, const Eigen::Vector3d& force) {
+    auto* b = impl_->get(id);
+    if (!b) return Status::error("add_node_force: " + bad_body(id));
+    const Model& m = *b->model;
+    if (node < 0 || node >= static_cast<int>(m.rest_positions.size()))
+        return Status::error("add_node_force: node " + std::to_string(node) + " out of range [0, " +
+                             std::to_string(m.rest_positions.size()) + ")");
+    if (!finite3(force)) return Status::error("add_node_force: non-finite force on node " + std::to_string(node));
+    const auto [r, l] = m.node_copies[node].front();
+    b->forces.emplace_back(m.regions[r].copy_offset + l, b->desc.transform.linear().transpose() * force);
+    return Status::ok();
+}
+Status World::add_region_force(BodyId id, int region, const Eigen::Vector3d& force) {
+    auto* b = impl_->get(id);
+    if (!b) return Status::error("add_region_force: " + bad_body(id));
+    const Model& m = *b->model;
+    if (region < 0 || region >= static_cast<int>(m.regions.size()))
+        return Status::error("add_region_force: region " + std::to_string(region) + " out of range");
+    if (!finite3(force)) return Status::error("add_region_force: non-finite force");
+    const auto& R = m.regions[region];
+    const double total = R.node_mass.sum();
+    const Eigen::Vector3d fm = b->desc.transform.linear().transpose() * force;
+    for (int i = 0; i < R.local_nodes(); ++i) b->forces.emplace_back(R.copy_offset + i, fm * (R.node_mass[i] / total));
+    return Status::ok();
+}
+Status World::clear_forces(BodyId id) {
+    auto* b = impl_->get(id);
+    if (!b) return Status::error("clear_forces: " + bad_body(id));
+    b->forces.clear();
+    return Status::ok();
+}
+
+namespace {
+Status check_stiffness(double k) {
+    if (!std::isfinite(k) || k < 0) return Status::error("stiffness must be finite and >= 0 (0 = hard)");
+    return Status::ok();
+}
+}  // namespace
+
+Result<ConstraintId> World::Impl::add_constraint(BodyId id, const rt::Manip& c) {
+    auto& w = *this;
+    auto* b = w.get(id);
+    if (!b) return Result<ConstraintId>::failure("add constraint: " + bad_body(id));
+    uint32_t slot;
+    if (!w.free_constraints.empty()) {
+        slot = w.free_constraints.back();
+        w.free_constraints.pop_back();
+    } else {
+        slot = static_cast<uint32_t>(w.constraints.size());
+        w.constraints.emplace_back();
+    }
+    w.constraints[slot].c = c;
+    w.constraints[slot].body = id;
+    b->constraints.push_back(slot);
+    return ConstraintId{slot + 1, w.constraints[slot].generation};
+}
+
+Result<ConstraintId> World::add_position_constraint(BodyId id, int node, const Eigen::Vector3d& target, double k) {
+    auto* b = impl_->get(id);
+    if (!b) return Result<ConstraintId>::failure("add_position_constraint: " + bad_body(id));
+    const Model& m = *b->model;
+    if (node < 0 || node >= static_cast<int>(m.rest_positions.size()))
+        return Result<ConstraintId>::failure("add_position_constraint: node " + std::to_string(node) + " out of range");
+    if (!finite3(target)) return Result<ConstraintId>::failure("add_position_constraint: non-finite target");
+    if (auto s = check_stiffness(k); !s) return Result<ConstraintId>::failure("add_position_constraint: " + s.message());
+    rt::Manip c;
+    c.kind = rt::Manip::Kind::Position;
+    c.node = node;
+    c.region = m.node_copies[node].front().first;
+    c.local = m.node_copies[node].front().second;
+    c.target = target;
+    c.stiffness = k;
+    return impl_->add_constraint(id, c);
+}
+
+Result<ConstraintId> World::add_region_orientation_constraint(BodyId id, int region, const Eigen::Vector3d& rot, double k) {
+    auto* b = impl_->get(id);
+    if (!b) return Result<ConstraintId>::failure("add_region_orientation_constraint: " + bad_body(id));
+    if (region < 0 || region >= static_cast<int>(b->model->regions.size()))
+        return Result<ConstraintId>::failure("add_region_orientation_constraint: region " + std::to_string(region) + " out of range");
+    if (!finite3(rot)) return Result<ConstraintId>::failure("add_region_orientation_constraint: non-finite rotation");
+    if (auto s = check_stiffness(k); !s) return Result<ConstraintId>::failure("add_region_orientation_constraint: " + s.message());
+    rt::Manip c;
+    c.kind = rt::Manip::Kind::RegionOrientation;
+    c.region = region;
+    c.target = rot;
+    c.stiffness = k;
+    return impl_->add_constraint(id, c);
+}
+
+Result<ConstraintId> World::add_node_orientation_constraint(BodyId id, int node, const Eigen::Vector3d& rot, double k) {
+    auto* b = impl_->get(id);
+    if (!b) return Result<ConstraintId>::failure("add_node_orientation_constraint: " + bad_body(id));
+    const Model& m = *b->model;
+    if (node < 0 || node >= static_cast<int>(m.rest_positions.size()))
+        return Result<ConstraintId>::failure("add_node_orientation_constraint: node " + std::to_string(node) + " out of range");
+    if (!finite3(rot)) return Result<ConstraintId>::failure("add_node_orientation_constraint: non-finite rotation");
+    if (auto s = check_stiffness(k); !s) return Result<ConstraintId>::failure("add_node_orientation_constraint: " + s.message());
+    rt::Manip c;
+    c.kind = rt::Manip::Kind::NodeOrientation;
+    c.node = node;
+    c.region = m.node_copies[node].front().first;
+    c.local = m.node_copies[node].front().second;
+    c.target = rot;
+    c.stiffness = k;
+    return impl_->add_constraint(id, c);
+}
+
+Status World::set_constraint_target(ConstraintId id, const Eigen::Vector3d& target) {
+    auto* s = impl_->getc(id);
+    if (!s) return Status::error("set_constraint_target: unknown or removed constraint handle");
+    if (!finite3(target)) return Status::error("set_constraint_target: non-finite target");
+    s->c->target = target;
+    return Status::ok();
+}
+Status World::remove_constraint(ConstraintId id) {
+    auto* s = impl_->getc(id);
+    if (!s) return Status::error("remove_constraint: unknown or removed constraint handle");
+    if (auto* b = impl_->get(s->body)) std::erase(b->constraints, id.index - 1);
+    s->c.reset();
+    s->generation++;
+    impl_->free_constraints.push_back(id.index - 1);
+    return Status::ok();
+}
+bool World::is_valid(ConstraintId id) const { return const_cast<Impl*>(impl_.get())->getc(id) != nullptr; }
+
+Status World::step(double dt) {
+    if (!std::isfinite(dt) || dt <= 0) return Status::error("step: dt must be finite and > 0 (got " + std::to_string(dt) + ")");
+    std::vector<rt::Body*> list;
+    for (auto& s : impl_->bodies)
+        if (s.body) list.push_back(&*s.body);
+    std::vector<Status> results(list.size());
+    const auto g = impl_->desc.gravity;
+    auto run = [&](int b0, int b1) {
+        for (int i = b0; i < b1; ++i) {
+            std::vector<const rt::Manip*> manips;
+            for (uint32_t c : list[i]->constraints) manips.push_back(&*impl_->constraints[c].c);
+            results[i] = rt::step_body(*list[i], manips, g, dt);
+            list[i]->forces.clear();
+        }
+    };
+    const int n = static_cast<int>(list.size());
+    if (impl_->desc.parallel_for) {
+        impl_->desc.parallel_for(n, run);
+    } else if (impl_->desc.threads > 1 && n > 1) {
+        const int T = std::min(impl_->desc.threads, n);
+        std::vector<std::thread> pool;
+        const int per = (n + T - 1) / T;
+        for (int t = 1; t < T; ++t) {
+            const int b0 = t * per, b1 = std::min(n, b0 + per);
+            if (b0 < b1) pool.emplace_back(run, b0, b1);
+        }
+        run(0, std::min(n, per));
+        for (auto& th : pool) th.join();
+    } else {
+        run(0, n);
+    }
+    for (const auto& r : results)
+        if (!r) return r;
+    return Status::ok();
+}
+
+Status World::node_positions(BodyId id, std::vector<Eigen::Vector3d>& out) const {
+    const auto* b = impl_->get(id);
+    if (!b) return Status::error("node_positions: " + bad_body(id));
+    const Model& m = *b->model;
+    std::vector<double> cp;
+    rt::copy_positions(*b, cp);
+    out.resize(m.rest_positions.size());
+    for (size_t i = 0; i < out.size(); ++i) {
+        Eigen::Vector3d x = Eigen::Vector3d::Zero();
+        for (const auto& [r, l] : m.node_copies[i]) x += Eigen::Map<const Eigen::Vector3d>(&cp[3 * (m.regions[r].copy_offset + l)]);
+        out[i] = b->desc.transform * (x / static_cast<double>(m.node_copies[i].size()));
+    }
+    return Status::ok();
+}
+
+Status World::render_vertices(BodyId id, HostVertices& out) {
+    const auto* b = impl_->get(id);
+    if (!b) return Status::error("render_vertices: " + bad_body(id));
+    ReconstructBatch batch;
+    batch.model = b->model.get();
+    batch.target = ReconstructTarget::Render;
+    batch.bodies = 1;
+    batch.q = b->q.data();
+    double T[12];
+    const Eigen::Matrix<double, 3, 4> M = b->desc.transform.matrix().topRows<3>();
+    for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 4; ++c) T[4 * r + c] = M(r, c);
+    batch.transforms = T;
+    const uint8_t warp = b->desc.warping ? 1 : 0;
+    batch.warping = &warp;
+    return impl_->backend->reconstruct(batch, &out);
+}
+
+Status World::reconstruct_model_batch(const ModelPtr& model, ReconstructTarget target, HostVertices* out,
+                                      std::vector<BodyId>* order) {
+    if (!model) return Status::error("reconstruct_model_batch: null model");
+    std::vector<double> q, T;
+    std::vector<uint8_t> warp;
+    if (order) order->clear();
+    for (const auto& id : bodies()) {
+        const auto* b = impl_->get(id);
+        if (b->model != model) continue;
+        q.insert(q.end(), b->q.data(), b->q.data() + b->q.size());
+        const Eigen::Matrix<double, 3, 4> M = b->desc.transform.matrix().topRows<3>();
+        for (int r = 0; r < 3; ++r)
+            for (int c = 0; c < 4; ++c) T.push_back(M(r, c));
+        warp.push_back(b->desc.warping ? 1 : 0);
+        if (order) order->push_back(id);
+    }
+    ReconstructBatch batch;
+    batch.model = model.get();
+    batch.target = target;
+    batch.bodies = static_cast<int>(warp.size());
+    batch.q = q.data();
+    batch.transforms = T.data();
+    batch.warping = warp.data();
+    return impl_->backend->reconstruct(batch, out);
+}
+
+Result<BodyStats> World::stats(BodyId id) const {
+    const auto* b = impl_->get(id);
+    if (!b) return Result<BodyStats>::failure("stats: " + bad_body(id));
+    const Model& m = *b->model;
+    BodyStats s;
+    s.kinetic_energy = 0.5 * b->v.squaredNorm();
+    for (const auto& R : m.regions)
+        s.elastic_energy += 0.5 * (R.eigenvalues.array() * b->q.segment(R.offset, R.modes()).array().square()).sum();
+    std::vector<double> cp;
+    rt::copy_positions(*b, cp);
+    auto X = [&](int copy) { return Eigen::Map<const Eigen::Vector3d>(&cp[3 * copy]); };
+    const Eigen::Vector3d g = b->desc.gravity ? Eigen::Vector3d(b->desc.transform.linear().transpose() * impl_->desc.gravity)
+                                              : Eigen::Vector3d::Zero();
+    for (const auto& R : m.regions)
+        for (int i = 0; i < R.local_nodes(); ++i) s.potential_energy -= R.node_mass[i] * g.dot(X(R.copy_offset + i) - m.rest_positions[R.nodes[i]]);
+    for (const auto& I : m.interfaces)
+        for (size_t j = 0; j < I.nodes.size(); ++j)
+            s.boundary_deviation = std::max(
+                s.boundary_deviation,
+                (X(m.regions[I.region_a].copy_offset + I.local_a[j]) - X(m.regions[I.region_b].copy_offset + I.local_b[j])).norm());
+    for (const auto& R : m.regions) {
+        if (R.kind != RegionKind::Rigid) continue;
+        const int n = R.local_nodes();
+        const int stride = std::max(1, n / 64);  // up to ~64 nodes: ~2000 pairs
+        for (int i = 0; i < n; i += stride)
+            for (int j = i + stride; j < n; j += stride) {
+                const double d0 = (m.rest_positions[R.nodes[i]] - m.rest_positions[R.nodes[j]]).norm();
+                const double d1 = (X(R.copy_offset + i) - X(R.copy_offset + j)).norm();
+                if (d0 > 0) s.rigid_distortion = std::max(s.rigid_distortion, std::abs(d1 - d0) / d0);
+            }
+    }
+    s.constraint_residual = b->last_residual;
+    s.active_constraints = static_cast<int>(b->constraints.size());
+    s.free_dofs = b->last_free_dofs ? b->last_free_dofs : m.free_dofs();
+    return s;
+}
+
+void World::set_backend(std::unique_ptr<ReconstructionBackend> backend) {
+    if (backend) impl_->backend = std::move(backend);
+}
+ReconstructionBackend& World::backend() { return *impl_->backend; }
+
+}  // namespace hm

@@ -1,0 +1,17 @@
+file(GLOB HM_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
+if(HM_WITH_VULKAN)
+  file(GLOB HM_VK_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/vk/test_*.cpp)
+  list(APPEND HM_TEST_SOURCES ${HM_VK_TEST_SOURCES})
+endif()
+add_executable(hm_tests main.cpp ${HM_TEST_SOURCES})
+target_include_directories(hm_tests PRIVATE ${CMAKE_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_options(hm_tests PRIVATE ${HM_WARNINGS})
+target_compile_definitions(hm_tests PRIVATE HM_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
+  HM_MESH_DATA="${CMAKE_SOURCE_DIR}/data/meshes" HM_SCENE_DIR="${CMAKE_SOURCE_DIR}/scenes"
+  HM_TOOL_PATH="$<$<TARGET_EXISTS:hybridmodal_cli>:$<TARGET_FILE:hybridmodal_cli>>")
+target_link_libraries(hm_tests PRIVATE hybridmodal doctest::doctest nlohmann_json::nlohmann_json)
+if(HM_WITH_VULKAN)
+  target_link_libraries(hm_tests PRIVATE Vulkan::Vulkan)
+endif()
+add_test(NAME hm_tests COMMAND hm_tests)
+set_tests_properties(hm_tests PROPERTIES TIMEOUT 1500)
