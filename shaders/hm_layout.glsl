@@ -9,7 +9,7 @@
 //   basis    float[]                           6 floats per (copy, mode): phi xyz, psi xyz;
 //                                              element (copy, j) at info.x + j * info.w
 //   copy_out vec4[3 * bodies * copies]         warped x | w | uL planes (w, uL only for the direct path)
-//   embed    HmEmbed[vertices]                 4 (copy, weight) pairs per output vertex
+//   embed    HmEmbed[vertices]                 4 (copy, weight) pairs + centre correction per vertex
 //   vmodel   vec4[bodies * vertices]           model-space positions (normals input)
 //   out_pos  float[bodies * vertices * 3]      world positions (vertex buffer, 12-byte stride)
 //   out_nrm  float[bodies * vertices * 3]      world unit normals
@@ -52,6 +52,7 @@ struct HmCopy {
 struct HmEmbed {
     ivec4 copy;
     vec4 weight;
+    vec4 offset;  // xyz: (sum of the double weights - 1) * c, computed on the host in double
 };
 
 layout(push_constant) uniform HmPush {
@@ -63,15 +64,18 @@ layout(push_constant) uniform HmPush {
     uint flags;      // HM_FLAG_*
     uint pad0;
     uint pad1;
-    vec4 centre;     // model centre c (xyz) the rest positions are relative to
 } pc;
 
 uint hm_body() { return pc.body_base + gl_GlobalInvocationID.y; }
 
-vec3 hm_to_world(HmBody b, vec3 x) {
-    return vec3(dot(b.row0.xyz, x) + b.row0.w, dot(b.row1.xyz, x) + b.row1.w, dot(b.row2.xyz, x) + b.row2.w);
+// (real / real3 come from warp_common.glsl: include it first.)
+real3 hm_to_world(HmBody b, real3 x) {
+    return real3(dot(real3(b.row0.xyz), x) + real(b.row0.w), dot(real3(b.row1.xyz), x) + real(b.row1.w),
+                 dot(real3(b.row2.xyz), x) + real(b.row2.w));
 }
 
-vec3 hm_rotate(HmBody b, vec3 n) { return vec3(dot(b.row0.xyz, n), dot(b.row1.xyz, n), dot(b.row2.xyz, n)); }
+real3 hm_rotate(HmBody b, real3 n) {
+    return real3(dot(real3(b.row0.xyz), n), dot(real3(b.row1.xyz), n), dot(real3(b.row2.xyz), n));
+}
 
 #endif  // HM_LAYOUT_GLSL

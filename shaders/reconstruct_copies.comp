@@ -10,9 +10,10 @@
 // Measured on lavapipe (docs/VULKAN.md): vertex-major is faster there; the host
 // uses mode-major on discrete GPUs, where neighbouring invocations then read
 // neighbouring addresses.
+// HM_VARIANT_FP64: also built with HM_FP64=1 (double arithmetic, float storage).
 #extension GL_GOOGLE_include_directive : require
-#include "hm_layout.glsl"
 #include "warp_common.glsl"
+#include "hm_layout.glsl"
 
 layout(local_size_x = 64, local_size_y = 1, local_size_z = 1) in;
 
@@ -29,20 +30,20 @@ void main() {
     HmCopy ci = copies[c];
     uint qa = b * pc.modes + ci.info.z;
     uint a = ci.info.x;
-    vec3 u = vec3(0.0);
-    vec3 w = vec3(0.0);
+    real3 u = real3(0.0);
+    real3 w = real3(0.0);
     for (uint j = 0u; j < ci.info.y; ++j) {
-        float qj = q[qa + j];
-        u += qj * vec3(basis[a], basis[a + 1u], basis[a + 2u]);
-        w += qj * vec3(basis[a + 3u], basis[a + 4u], basis[a + 5u]);
+        real qj = real(q[qa + j]);
+        u += qj * real3(vec3(basis[a], basis[a + 1u], basis[a + 2u]));
+        w += qj * real3(vec3(basis[a + 3u], basis[a + 4u], basis[a + 5u]));
         a += ci.info.w;
     }
     bool warping = bodies[b].misc.x != 0u;
     uint o = b * pc.copies + c;
-    copy_out[o] = vec4(ci.rest.xyz + (warping ? hm_apply_W(w, u) : u), 0.0);
+    copy_out[o] = vec4(vec3(real3(ci.rest.xyz) + (warping ? hm_apply_W(w, u) : u)), 0.0);
     if ((pc.flags & HM_FLAG_WRITE_WU) != 0u) {
         uint plane = pc.bodies * pc.copies;
-        copy_out[plane + o] = vec4(w, 0.0);
-        copy_out[2u * plane + o] = vec4(u, 0.0);
+        copy_out[plane + o] = vec4(vec3(w), 0.0);
+        copy_out[2u * plane + o] = vec4(vec3(u), 0.0);
     }
 }

@@ -10,9 +10,10 @@
 // HM_FLAG_ROTATE_NRM: n = R normalize(R(w_v) n_rest), w_v = sum_j b_j w(copy_j):
 // cheaper but ignores stretching (kept for the measurement in docs/VULKAN.md).
 // Dispatch: x = ceil(vertices / 64), y = bodies.
+// HM_VARIANT_FP64: also built with HM_FP64=1 (double arithmetic, float storage).
 #extension GL_GOOGLE_include_directive : require
-#include "hm_layout.glsl"
 #include "warp_common.glsl"
+#include "hm_layout.glsl"
 
 layout(local_size_x = 64, local_size_y = 1, local_size_z = 1) in;
 
@@ -30,26 +31,30 @@ void main() {
     uint b = hm_body();
     if (v >= pc.vertices || b >= pc.bodies) return;
     uint o = b * pc.vertices + v;
-    vec3 n = vec3(0.0);
+    real3 n = real3(0.0);
     if ((pc.flags & HM_FLAG_ROTATE_NRM) != 0u) {
         HmEmbed e = embed[v];
         uint wa = pc.bodies * pc.copies + b * pc.copies;
-        vec3 w = e.weight.x * copy_out[wa + uint(e.copy.x)].xyz + e.weight.y * copy_out[wa + uint(e.copy.y)].xyz +
-                 e.weight.z * copy_out[wa + uint(e.copy.z)].xyz + e.weight.w * copy_out[wa + uint(e.copy.w)].xyz;
-        n = bodies[b].misc.x != 0u ? hm_apply_R(w, rest_nrm[v].xyz) : rest_nrm[v].xyz;
+        real3 w = real(e.weight.x) * real3(copy_out[wa + uint(e.copy.x)].xyz) +
+                  real(e.weight.y) * real3(copy_out[wa + uint(e.copy.y)].xyz) +
+                  real(e.weight.z) * real3(copy_out[wa + uint(e.copy.z)].xyz) +
+                  real(e.weight.w) * real3(copy_out[wa + uint(e.copy.w)].xyz);
+        real3 r = real3(rest_nrm[v].xyz);
+        n = bodies[b].misc.x != 0u ? hm_apply_R(w, r) : r;
     } else {
         uint vb = b * pc.vertices;
-        vec3 p = vmodel[o].xyz;
+        real3 p = real3(vmodel[o].xyz);
         uint end = adj_off[v + 1u];
         for (uint k = adj_off[v]; k < end; ++k) {
             ivec2 t = adj[k];
-            n += cross(vmodel[vb + uint(t.x)].xyz - p, vmodel[vb + uint(t.y)].xyz - p);
+            n += cross(real3(vmodel[vb + uint(t.x)].xyz) - p, real3(vmodel[vb + uint(t.y)].xyz) - p);
         }
     }
     // As the CPU backend: normalise in model space, then rotate by the world R.
-    float len2 = dot(n, n);
-    n = len2 > 0.0 ? hm_rotate(bodies[b], n * inversesqrt(len2)) : vec3(0.0);
-    out_nrm[3u * o] = n.x;
-    out_nrm[3u * o + 1u] = n.y;
-    out_nrm[3u * o + 2u] = n.z;
+    real len2 = dot(n, n);
+    n = len2 > real(0.0) ? hm_rotate(bodies[b], n * inversesqrt(len2)) : real3(0.0);
+    vec3 nf = vec3(n);
+    out_nrm[3u * o] = nf.x;
+    out_nrm[3u * o + 1u] = nf.y;
+    out_nrm[3u * o + 2u] = nf.z;
 }

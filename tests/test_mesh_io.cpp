@@ -443,6 +443,9 @@ TEST_CASE("Gmsh 4.1: errors") {
                 "bad.msh:6: entity: expected 10 values, got 11");
     check_error(gmsh(d, head + ent + nodes + "$Elements\n1 1 1 1\n3 5 4 1\n1 1 2 3 77\n$EndElements\n"),
                 "bad.msh:23: element 1 uses unknown node 77");
+    check_error(gmsh(d, head + nodes + elems + ent), "bad.msh:21: $Entities after $Elements");
+    check_error(gmsh(d, head + ent + ent), "bad.msh:8: second $Entities section");
+    check_error(gmsh(d, head + ent + nodes + nodes), "bad.msh:20: second $Nodes section");
 }
 
 // ---- validation of in-memory meshes ----------------------------------------------

@@ -125,9 +125,10 @@ std::vector<int32_t> spread_subset(const std::vector<Eigen::Vector3d>& points, c
     size_t next = first;
     while (static_cast<int>(chosen.size()) < cap) {
         chosen.push_back(candidates[next]);
+        const Eigen::Vector3d last = points[candidates[next]];
         double best = -1;
         for (size_t i = 0; i < candidates.size(); ++i) {
-            dmin[i] = std::min(dmin[i], (points[candidates[i]] - points[candidates[next]]).squaredNorm());
+            dmin[i] = std::min(dmin[i], (points[candidates[i]] - last).squaredNorm());
             if (dmin[i] > best) best = dmin[i], next = i;
         }
         if (best <= 0) break;

@@ -89,9 +89,11 @@ RigidModes rigid_modes(const std::vector<Eigen::Vector3d>& X, const Eigen::Spars
         Nn.bottomRows(3) /= L;
         N = Nn;
         // M-orthonormalise the allowed generators.
-        const Eigen::MatrixXd G = N.transpose() * Mrig * N;
-        Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eg(G);
-        N = N * eg.eigenvectors() * eg.eigenvalues().cwiseMax(1e-300).cwiseSqrt().cwiseInverse().asDiagonal();
+        if (N.cols() > 0) {
+            const Eigen::MatrixXd G = N.transpose() * Mrig * N;
+            Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eg(G);
+            N = N * eg.eigenvectors() * eg.eigenvalues().cwiseMax(1e-300).cwiseSqrt().cwiseInverse().asDiagonal();
+        }
     } else {
         for (int a = 0; a < 3; ++a) N.col(a) /= std::sqrt(m);
         for (int a = 0; a < 3; ++a) N.col(3 + a) /= std::sqrt(std::max(es.eigenvalues()[a], 1e-300));

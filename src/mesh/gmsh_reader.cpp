@@ -241,6 +241,7 @@ private:
 
     Status entities() {
         if (have_entities_) return r_.error("second $Entities section");
+        if (have_elements_) return r_.error("$Entities after $Elements");
         if (!r_.next()) return r_.eof("expected 'numPoints numCurves numSurfaces numVolumes'");
         if (auto s = r_.expect_size(4, "$Entities header"); !s) return s;
         int64_t count[4] = {};

@@ -51,7 +51,9 @@ public:
         src_ = detail::printable(src, 400);
     }
 
+    /// Fills `report` (reset first) when the mesh is valid.
     Status run(MeshReport* report) {
+        if (report != nullptr) *report = MeshReport{};
         if (m_.tets.empty()) return Status::error(tet_file_ + ": mesh has no tets");
         if (!m_.tet_attribute.empty() && m_.tet_attribute.size() != m_.tets.size()) {
             return Status::error(tet_file_ + ": " + std::to_string(m_.tet_attribute.size()) +
@@ -73,7 +75,6 @@ public:
         }
         const int pieces = count_components();
         if (report != nullptr) {
-            *report = MeshReport{};
             report->components = pieces;
             if (pieces > 1) report->warnings.push_back(src_ + ": " + std::to_string(pieces) + " disconnected pieces");
         }

@@ -135,8 +135,10 @@ Status LineReader::get_int(std::size_t i, int64_t& out, std::string_view what, i
                      "' (expected an integer)");
     }
     if (v < lo || v > hi) {
-        return error(std::string(what) + " " + std::to_string(v) + " out of range (" + std::to_string(lo) +
-                     ".." + std::to_string(hi) + ")");
+        const std::string range = hi == INT64_MAX   ? "must be at least " + std::to_string(lo)
+                                  : lo == INT64_MIN ? "must be at most " + std::to_string(hi)
+                                                    : std::to_string(lo) + ".." + std::to_string(hi);
+        return error(std::string(what) + " " + std::to_string(v) + " out of range (" + range + ")");
     }
     out = v;
     return Status::ok();

@@ -13,7 +13,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <initializer_list>
-#include <limits>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>

@@ -2,12 +2,12 @@
 // The format is documented in docs/SCENE.md. Every error is one line:
 //   "<source>: <json path>: <what is wrong>"  or
 //   "<source>:<line>:<column>: JSON syntax error: <what>".
+#include <algorithm>
 #include <cerrno>
 #include <filesystem>
 #include <fstream>
 #include <limits>
 #include <map>
-#include <set>
 #include <system_error>
 
 #include "hybridmodal/scene.hpp"

@@ -193,7 +193,8 @@ hm::Model make_model(int nx, int ny, int nz, double h, const Vector3d& origin, i
         if (!I.nodes.empty()) I.constrained = {0, static_cast<int32_t>(I.nodes.size() - 1)};
     }
     m.interfaces.push_back(I);
-    REQUIRE(m.finalize().is_ok());
+    const hm::Status first = m.finalize();
+    REQUIRE_MESSAGE(first.is_ok(), first.message());
 
     // Render mesh: a UV sphere inside the grid, across both regions.
     const Vector3d lo = origin, hi = origin + h * Vector3d(nx, ny, nz);
@@ -245,7 +246,8 @@ hm::Model make_model(int nx, int ny, int nz, double h, const Vector3d& origin, i
         }
         rm.embedding.push_back(ev);
     }
-    REQUIRE(m.finalize().is_ok());
+    const hm::Status second = m.finalize();
+    REQUIRE_MESSAGE(second.is_ok(), second.message());
     return m;
 }
 
@@ -384,7 +386,7 @@ void check_against_cpu(hm::ReconstructionBackend& vk, const hm::Model& m, int bo
             const auto st = vk.reconstruct(batch, &a);
             REQUIRE_MESSAGE(st.is_ok(), st.message());
             const Agreement ag = compare(a, b, m.bbox_diagonal);
-            INFO(label << ": " << g.name << ", " << c.name << ", " << bodies << " bodies: positions " << ag.pos
+            INFO(std::string(label) << ": " << std::string(g.name) << ", " << std::string(c.name) << ", " << bodies << " bodies: positions " << ag.pos
                        << " of the bbox diagonal, normals " << ag.nrm);
             CHECK(ag.pos <= 1e-5);
             CHECK(ag.nrm <= 1e-5);
@@ -435,11 +437,50 @@ TEST_CASE("vulkan: backend matches the CPU reference (1 and 17 bodies)") {
     auto vk = make_backend();
     if (!vk) return;
     MESSAGE("backend: " << vk->name() << (vk->mode_major() ? " (mode-major basis)" : " (vertex-major basis)"));
-    // Far from the origin on purpose: the GPU stores positions relative to the model centre.
-    hm::Model m = make_model(6, 3, 3, 0.1, Vector3d(40.0, -25.0, 13.0), 10);
+    hm::Model m = make_model(6, 3, 3, 0.1, Vector3d(3.0, -2.0, 1.5), 10);
     check_against_cpu(*vk, m, 1, "single body");
     check_against_cpu(*vk, m, 17, "17 bodies");
     MESSAGE("worst agreement so far: positions " << g_worst.pos << " of the bbox diagonal, normals " << g_worst.nrm);
+    CHECK(vk->validation_messages() == 0);
+}
+
+TEST_CASE("vulkan: a model far from the origin keeps float precision") {
+    // The GPU stores rest positions relative to the model centre and folds the
+    // centre into the world translation, so only the final world coordinate is
+    // rounded at its own magnitude (as the CPU's float output is); normals, formed
+    // in centred model space, stay exact to 1e-5 even 1 km away.
+    auto vk = make_backend();
+    if (!vk) return;
+    auto cpu = hm::make_cpu_backend();
+    for (const Vector3d& origin : {Vector3d(40.0, -25.0, 13.0), Vector3d(1000.0, -500.0, 250.0)}) {
+        hm::Model m = make_model(5, 3, 3, 0.1, origin, 8);
+        for (const Regime& g : kRegimes) {
+            const auto q = random_q(m, g);
+            for (const Case& c : kCases) {
+                hm::ReconstructBatch batch;
+                batch.model = &m;
+                batch.target = c.target;
+                batch.path = c.path;
+                batch.normals = c.normals;
+                batch.bodies = 1;
+                batch.q = q.data();
+                hm::HostVertices a, b;
+                REQUIRE(cpu->reconstruct(batch, &b).is_ok());
+                REQUIRE(vk->reconstruct(batch, &a).is_ok());
+                double pos_ulps = 0, nrm = 0;
+                for (size_t i = 0; i < a.positions.size(); ++i) {
+                    const double ulp = std::nextafter(std::abs(b.positions[i]), INFINITY) - std::abs(b.positions[i]);
+                    pos_ulps = std::max(pos_ulps, std::abs(double(a.positions[i]) - b.positions[i]) / ulp);
+                }
+                for (size_t i = 0; i < a.normals.size(); ++i) nrm = std::max(nrm, std::abs(double(a.normals[i]) - b.normals[i]));
+                INFO("origin " << origin.transpose() << ", " << std::string(g.name) << ", " << std::string(c.name)
+                               << ": positions within " << pos_ulps << " float ulps, normals " << nrm);
+                CHECK(pos_ulps <= 2.0);
+                CHECK(nrm <= 1e-5);
+                g_worst.nrm = std::max(g_worst.nrm, nrm);
+            }
+        }
+    }
     CHECK(vk->validation_messages() == 0);
 }
 
@@ -781,7 +822,7 @@ TEST_CASE("vulkan: rotate-rest-normals mode (measured against recomputed normals
         for (size_t i = 0; i < g.normals.size(); ++i) worst = std::max(worst, std::abs(double(g.normals[i]) - c.normals[i]));
         for (size_t i = 0; i < g.positions.size(); ++i)
             pos = std::max(pos, std::abs(double(g.positions[i]) - c.positions[i]) / m.bbox_diagonal);
-        MESSAGE("rotate-rest-normals, " << rg.name << ": max normal component difference " << worst);
+        MESSAGE("rotate-rest-normals, " << std::string(rg.name) << ": max normal component difference " << worst);
         CHECK(pos <= 1e-5);  // positions are unaffected by the normals mode
     }
     CHECK(vk->validation_messages() == 0);

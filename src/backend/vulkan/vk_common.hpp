@@ -208,9 +208,8 @@ inline constexpr uint32_t kLocalSize = 64;
 /// Mirrors HmPush in shaders/hm_layout.glsl.
 struct PushConstants {
     uint32_t copies = 0, vertices = 0, modes = 0, body_base = 0, bodies = 0, flags = 0, pad0 = 0, pad1 = 0;
-    float centre[4] = {0, 0, 0, 0};
 };
-static_assert(sizeof(PushConstants) == 48);
+static_assert(sizeof(PushConstants) == 32);
 
 /// Mirrors HmBody / HmCopy / HmEmbed.
 struct GpuBody {
@@ -224,8 +223,9 @@ struct GpuCopy {
 struct GpuEmbed {
     int32_t copy[4];
     float weight[4];
+    float offset[4];  ///< (sum of the weights - 1) * centre, in double then rounded
 };
-static_assert(sizeof(GpuBody) == 64 && sizeof(GpuCopy) == 32 && sizeof(GpuEmbed) == 32);
+static_assert(sizeof(GpuBody) == 64 && sizeof(GpuCopy) == 32 && sizeof(GpuEmbed) == 48);
 
 struct Pipelines {
     VkDescriptorSetLayout set_layout = VK_NULL_HANDLE;

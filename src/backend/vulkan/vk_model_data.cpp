@@ -68,12 +68,17 @@ Status pack_target(const Model& m, ReconstructTarget t, const Eigen::Vector3d& c
     const int nv = static_cast<int>(emb.size());
     out.embed.assign(static_cast<size_t>(nv), GpuEmbed{});
     for (int v = 0; v < nv; ++v) {
+        double sum = 0;
         for (int j = 0; j < 4; ++j) {
             const int c = emb[v].copy[j];
             if (c < 0 || c >= m.total_copies) return Status::error("vulkan backend: embedding copy out of range");
             out.embed[v].copy[j] = c;
             out.embed[v].weight[j] = static_cast<float>(emb[v].weight[j]);
+            sum += emb[v].weight[j];
         }
+        const Eigen::Vector3d off = (sum - 1.0) * centre;
+        for (int a = 0; a < 3; ++a) out.embed[v].offset[a] = static_cast<float>(off[a]);
+        out.embed[v].offset[3] = 0.0f;
     }
     // CSR of the triangles around each vertex: (next, prev) corners in winding order,
     // so (x_next - x) x (x_prev - x) is the triangle's (b - a) x (c - a) for any corner.

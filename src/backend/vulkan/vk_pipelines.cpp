@@ -1,5 +1,5 @@
 // hybridmodal — the compute pipelines: one descriptor-set layout (12 storage
-// buffers, shaders/hm_layout.glsl), one pipeline layout with a 48-byte push
+// buffers, shaders/hm_layout.glsl), one pipeline layout with a 32-byte push
 // constant block, and the three embedded SPIR-V modules (cmake/HmShaders.cmake).
 #include "backend/vulkan/vk_common.hpp"
 #include "hybridmodal_shaders.hpp"

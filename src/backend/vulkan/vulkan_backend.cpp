@@ -512,7 +512,6 @@ struct VulkanBackend::Impl {
         pc.bodies = static_cast<uint32_t>(batch.bodies);
         pc.flags = (planes == 3 ? vk::kFlagWriteWU : 0u) | (direct ? vk::kFlagDirect : 0u) |
                    (batch.normals && !rotate ? vk::kFlagWriteModel : 0u) | (rotate ? vk::kFlagRotateNormals : 0u);
-        for (int a = 0; a < 3; ++a) pc.centre[a] = static_cast<float>(mg.centre[a]);
         const uint32_t B = pc.bodies;
         constexpr VkPipelineStageFlags cs = VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT;
         dispatch(cmd, pipes.copies, pc, pc.copies, B);
