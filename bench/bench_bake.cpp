@@ -25,6 +25,8 @@
 #include <string>
 #include <vector>
 
+#include <time.h>
+
 #include <nlohmann/json.hpp>
 
 #include "hybridmodal/bake.hpp"
@@ -42,6 +44,13 @@ struct Case {
     int modes = 0;
     bool dump = false;  // write K, M for scipy
 };
+
+// Process CPU time [s] (the bake is single-threaded; robust against other load on the machine).
+double process_cpu_s() {
+    timespec ts{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
 
 double median(std::vector<double> v) {
     if (v.empty()) return 0;
@@ -100,9 +109,10 @@ struct Row {
     bool hires = false;
     std::vector<std::string> stage_names;
     std::map<std::string, std::vector<double>> stage_runs;
-    std::vector<double> total_runs;
+    std::vector<double> total_runs, cpu_runs;
     Eigen::VectorXd eigenvalues;
     std::optional<double> scipy_median;
+    double scipy_cpu = 0;
     std::vector<double> scipy_runs;
     double scipy_max_rel_diff = -1;  // elastic eigenvalues vs ours
 };
@@ -187,7 +197,9 @@ int main(int argc, char** argv) {
         row.modes = c.modes;
         row.hires = surf.has_value();
         for (int rep = 0; rep < repeat; ++rep) {
+            const double c0 = process_cpu_s();
             auto model = hm::bake(*mesh, surf ? &*surf : nullptr, scene);
+            row.cpu_runs.push_back(process_cpu_s() - c0);
             if (!model) {
                 std::cerr << "bench_bake: " << c.name << ": " << model.message() << "\n";
                 return 1;
@@ -245,6 +257,7 @@ int main(int argc, char** argv) {
                     if (!j.contains(row.name)) continue;
                     const auto& e = j[row.name];
                     row.scipy_median = e.value("median_s", 0.0);
+                    row.scipy_cpu = e.value("cpu_median_s", 0.0);
                     row.scipy_runs = e.value("runs_s", std::vector<double>{});
                     const auto ev = e.value("eigenvalues", std::vector<double>{});
                     // Compare elastic eigenvalues (ours: index >= rigid modes); scipy's lowest 6 are ~0.
@@ -269,18 +282,18 @@ int main(int argc, char** argv) {
     std::cout << "\nBake times, median of " << repeat << " bakes [s] (free-floating, E 1e6, nu 0.45, rho 1000)\n\n";
     std::cout << "| model | tets | nodes | modes | render verts |";
     for (const auto& s : stages) std::cout << " " << s << " |";
-    std::cout << " **total** | scipy eigsh | eigensolve / eigsh | total / eigsh |\n|---|---:|---:|---:|---:|";
+    std::cout << " **total** | CPU s | scipy eigsh (CPU s) | eigensolve / eigsh | total / eigsh |\n|---|---:|---:|---:|---:|";
     for (size_t i = 0; i < stages.size(); ++i) std::cout << "---:|";
-    std::cout << "---:|---:|---:|---:|\n";
+    std::cout << "---:|---:|---:|---:|---:|\n";
     for (const auto& r : rows) {
         std::cout << "| " << r.name << " | " << r.tets << " | " << r.nodes << " | " << r.modes << " | "
                   << r.render_vertices << (r.hires ? " (hires)" : " (tet bdry)") << " |";
         for (const auto& s : stages) std::cout << " " << (r.stage_runs.count(s) ? fmt(median(r.stage_runs.at(s))) : "-") << " |";
         const double tot = median(r.total_runs);
-        std::cout << " **" << fmt(tot) << "** |";
+        std::cout << " **" << fmt(tot) << "** | " << fmt(median(r.cpu_runs)) << " |";
         if (r.scipy_median) {
             const double eig = r.stage_runs.count("eigensolve") ? median(r.stage_runs.at("eigensolve")) : 0.0;
-            std::cout << " " << fmt(*r.scipy_median) << " | " << fmt(eig / *r.scipy_median, 2) << " | "
+            std::cout << " " << fmt(*r.scipy_median) << " (" << fmt(r.scipy_cpu) << ") | " << fmt(eig / *r.scipy_median, 2) << " | "
                       << fmt(tot / *r.scipy_median, 2) << " |";
         } else {
             std::cout << " - | - | - |";
@@ -307,8 +320,9 @@ int main(int argc, char** argv) {
             for (const auto& s : r.stage_names) st[s] = {{"median_s", median(r.stage_runs.at(s))}, {"runs_s", r.stage_runs.at(s)}};
             e["stages"] = st;
             e["total"] = {{"median_s", median(r.total_runs)}, {"runs_s", r.total_runs}};
+            e["process_cpu"] = {{"median_s", median(r.cpu_runs)}, {"runs_s", r.cpu_runs}};
             if (r.scipy_median) {
-                e["scipy_eigsh"] = {{"median_s", *r.scipy_median}, {"runs_s", r.scipy_runs}};
+                e["scipy_eigsh"] = {{"median_s", *r.scipy_median}, {"runs_s", r.scipy_runs}, {"cpu_median_s", r.scipy_cpu}};
                 e["eigenvalue_max_rel_diff_vs_scipy"] = r.scipy_max_rel_diff;
             }
             j.push_back(e);

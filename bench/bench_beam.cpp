@@ -68,7 +68,7 @@ hm::TetMesh box_mesh(int nx, int ny, int nz, double L, double W, double H) {
 }
 
 struct BeamResult {
-    double f1 = 0, f2 = 0, seconds = 0;
+    double f1 = 0, f2 = 0, seconds = 0, eig_seconds = 0;
     int tets = 0, nodes = 0;
     std::string error;
 };
@@ -100,6 +100,8 @@ BeamResult bake_beam(int nx, int ny, int nz, int modes) {
         r.error = model.message();
         return r;
     }
+    for (const auto& [stage, sec] : model->info.stage_seconds)
+        if (stage == "eigensolve") r.eig_seconds = sec;
     const auto& R = model->regions[0];
     const double mtot = R.node_mass.sum();
     std::vector<double> bending;
@@ -142,14 +144,15 @@ int main(int argc, char** argv) {
     }
     std::cout << "Cantilever 1.0 x 0.1 x 0.1 m steel (E 2e11, nu 0.3, rho 7850), clamped at x = 0, 5 tets per cube, "
                  "consistent mass, 10 modes\n\n"
-                 "| cells | tets | nodes | bake s | f1 Hz | vs E-B 81.54 | vs Timoshenko 80.91 | f2 Hz | vs E-B 510.99 | "
+                 "| cells | tets | nodes | bake s (eigensolve) | f1 Hz | vs E-B 81.54 | vs Timoshenko 80.91 | f2 Hz | vs E-B 510.99 | "
                  "vs Timoshenko 485.19 |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
     double last_seconds = 0;
     for (int n : {20, 40, 80, 160}) {
         if (max_n > 0 && n > max_n) break;
         if (max_n == 0 && n == 160) {
             // Cost grows ~ (8x the tets) x (fill): skip if the estimate exceeds the budget.
-            const double estimate = last_seconds * 12;
+            // 80x8x8 -> 160x16x16 measured ~40x here (8x the DOFs, sparse Cholesky fill).
+            const double estimate = last_seconds * 40;
             if (estimate > budget) {
                 std::cout << "\n(160x16x16 skipped: estimated " << static_cast<int>(estimate) << " s > budget "
                           << budget << " s; run with --max-n 160)\n";
@@ -162,8 +165,8 @@ int main(int argc, char** argv) {
             return 1;
         }
         last_seconds = r.seconds;
-        std::printf("| %dx%dx%d | %d | %d | %.2f | %.2f | %s | %s | %.2f | %s | %s |\n", n, n / 10, n / 10, r.tets, r.nodes,
-                    r.seconds, r.f1, pct(r.f1, kEB1).c_str(), pct(r.f1, kT1).c_str(), r.f2, pct(r.f2, kEB2).c_str(),
+        std::printf("| %dx%dx%d | %d | %d | %.2f (%.2f) | %.2f | %s | %s | %.2f | %s | %s |\n", n, n / 10, n / 10, r.tets, r.nodes,
+                    r.seconds, r.eig_seconds, r.f1, pct(r.f1, kEB1).c_str(), pct(r.f1, kT1).c_str(), r.f2, pct(r.f2, kEB2).c_str(),
                     pct(r.f2, kT2).c_str());
         std::fflush(stdout);
     }

@@ -25,6 +25,8 @@
 #include <string>
 #include <vector>
 
+#include <time.h>
+
 #include "hybridmodal/bake.hpp"
 #include "hybridmodal/cpu_backend.hpp"
 #include "hybridmodal/mesh.hpp"
@@ -34,6 +36,13 @@ namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
 namespace {
+
+// CPU time of the calling thread [ms]: robust against other processes on a shared machine.
+double thread_cpu_ms() {
+    timespec ts{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return 1e3 * static_cast<double>(ts.tv_sec) + 1e-6 * static_cast<double>(ts.tv_nsec);
+}
 
 double quantile(std::vector<double> v, double q) {
     if (v.empty()) return 0;
@@ -107,7 +116,7 @@ hm::SceneDesc make_scene(const hm::TetMesh& mesh, const Case& c, int* axis) {
 }
 
 struct Timing {
-    std::vector<double> step, nodes, render, total;
+    std::vector<double> step, nodes, render, total, cpu;  // wall [ms]; cpu: thread CPU time of the frame [ms]
 };
 
 struct CaseResult {
@@ -178,6 +187,7 @@ bool run_single(const hm::ModelPtr& model, int warmup_frames, int frames, double
     nb.normals = false;
     nb.bodies = 1;
     for (int f = 0; f < warmup_frames + frames; ++f) {
+        const double c0 = thread_cpu_ms();
         const auto t0 = Clock::now();
         if (auto s = world.step(dt); !s) {
             std::cerr << "bench_runtime: step: " << s.message() << "\n";
@@ -197,7 +207,9 @@ bool run_single(const hm::ModelPtr& model, int warmup_frames, int frames, double
             return false;
         }
         const auto t3 = Clock::now();
+        const double c1 = thread_cpu_ms();
         if (f >= warmup_frames) {
+            res.t.cpu.push_back(c1 - c0);
             const double a = std::chrono::duration<double, std::milli>(t1 - t0).count();
             const double b = std::chrono::duration<double, std::milli>(t2 - t1).count();
             const double c = std::chrono::duration<double, std::milli>(t3 - t2).count();
@@ -344,8 +356,8 @@ int main(int argc, char** argv) {
     // ---- tables --------------------------------------------------------------
     std::cout << "\nPer frame (dt 1/60, " << frames << " frames after " << warmup_frames
               << " warm-up): step + tet nodes + render mesh with normals, CPU backend, 1 thread\n\n";
-    std::cout << "| model | tets | modes | render verts | median ms | p99 ms | FPS | paper CPU FPS | ratio |\n"
-                 "|---|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+    std::cout << "| model | tets | modes | render verts | median ms | p99 ms | FPS | paper CPU FPS | ratio | CPU-time median ms |\n"
+                 "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
     for (const auto& r : results) {
         if (r.hybrid) continue;
         const double med = median(r.t.total);
@@ -353,7 +365,7 @@ int main(int argc, char** argv) {
         std::cout << "| " << r.name << " | " << r.tets << " | " << r.modes << " | " << r.render_vertices
                   << (r.hires ? " (hires)" : " (tet bdry)") << " | " << fmt(med) << " | " << fmt(quantile(r.t.total, 0.99))
                   << " | " << fmt(fps, 0) << " | " << (r.paper_fps > 0 ? fmt(r.paper_fps, 1) : "-") << " | "
-                  << (r.paper_fps > 0 ? fmt(fps / r.paper_fps, 1) + "x" : "-") << " |\n";
+                  << (r.paper_fps > 0 ? fmt(fps / r.paper_fps, 1) + "x" : "-") << " | " << fmt(median(r.t.cpu)) << " |\n";
     }
     std::cout << "\nSplit (medians, ms): step = reduced solve + boundary constraints + gravity projection\n\n";
     std::cout << "| model | step | step p99 | tet nodes | render + normals | sum of medians |\n"
@@ -392,7 +404,7 @@ int main(int argc, char** argv) {
             o << "    {\"model\": \"" << r.name << "\", \"tets\": " << r.tets << ", \"modes\": " << r.modes
               << ", \"render_vertices\": " << r.render_vertices << ", \"hybrid\": " << (r.hybrid ? "true" : "false")
               << ", \"median_ms\": " << median(r.t.total) << ", \"p99_ms\": " << quantile(r.t.total, 0.99)
-              << ", \"fps\": " << 1000.0 / median(r.t.total) << ", \"paper_cpu_fps\": " << r.paper_fps
+              << ", \"fps\": " << 1000.0 / median(r.t.total) << ", \"cpu_median_ms\": " << median(r.t.cpu) << ", \"paper_cpu_fps\": " << r.paper_fps
               << ", \"step_median_ms\": " << median(r.t.step) << ", \"step_p99_ms\": " << quantile(r.t.step, 0.99)
               << ", \"nodes_median_ms\": " << median(r.t.nodes) << ", \"render_median_ms\": " << median(r.t.render)
               << ", \"boundary_rank\": " << r.boundary_rank << ", \"free_dofs\": " << r.free_dofs

@@ -3,7 +3,8 @@
 #
 #   hm_embed_shaders(<target> "<a.comp;b.comp;...>")
 #
-# For each shader NAME.comp:
+# For each shader NAME.comp (and, if its source mentions HM_VARIANT_FP64, once
+# more with -DHM_FP64=1 as NAME_fp64):
 #   glslangValidator -V --target-env vulkan1.2  ->  <build>/hm_shaders/NAME.spv
 #   spirv-val --target-env vulkan1.2            (the build fails on invalid SPIR-V)
 #   this file in script mode (-P)               ->  <build>/hm_shaders/NAME_spv.cpp
@@ -58,27 +59,41 @@ function(hm_embed_shaders target shader_list)
 
   set(_sources "")
   set(_decls "")
-  set(_list "")
   foreach(_shader IN LISTS shader_list)
     get_filename_component(_abs "${_shader}" ABSOLUTE)
-    get_filename_component(_name "${_abs}" NAME_WE)
+    get_filename_component(_base "${_abs}" NAME_WE)
     get_filename_component(_dir "${_abs}" DIRECTORY)
     file(GLOB _includes CONFIGURE_DEPENDS "${_dir}/*.glsl")
-    set(_spv "${_out_dir}/${_name}.spv")
-    set(_cpp "${_out_dir}/${_name}_spv.cpp")
-    add_custom_command(
-      OUTPUT "${_cpp}"
-      COMMAND "${GLSLANG_VALIDATOR}" -V --target-env vulkan1.2 --quiet -o "${_spv}" "${_abs}"
-      COMMAND "${SPIRV_VAL}" --target-env vulkan1.2 "${_spv}"
-      COMMAND "${CMAKE_COMMAND}" -DHM_EMBED_SPV=${_spv} -DHM_EMBED_OUT=${_cpp} -DHM_EMBED_NAME=${_name}
-              -P "${_HM_SHADERS_SCRIPT}"
-      DEPENDS "${_abs}" ${_includes} "${_HM_SHADERS_SCRIPT}"
-      BYPRODUCTS "${_spv}"
-      COMMENT "SPIR-V: ${_name}.comp (glslangValidator, spirv-val, embed)"
-      VERBATIM)
-    list(APPEND _sources "${_cpp}")
-    string(APPEND _decls "extern const uint32_t ${_name}_spv[];\nextern const size_t ${_name}_spv_size;  ///< bytes\n")
-    string(APPEND _list "    {\"${_name}\", ${_name}_spv, ${_name}_spv_size},\\\n")
+    # A shader that mentions HM_VARIANT_FP64 is also built with -DHM_FP64=1 as NAME_fp64.
+    set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${_abs}")
+    file(READ "${_abs}" _src)
+    set(_variants "${_base}|")
+    if(_src MATCHES "HM_VARIANT_FP64")
+      list(APPEND _variants "${_base}_fp64|-DHM_FP64=1")
+    endif()
+    foreach(_variant IN LISTS _variants)
+      string(REPLACE "|" ";" _parts "${_variant}|")
+      list(GET _parts 0 _name)
+      list(GET _parts 1 _define)
+      set(_defines "")
+      if(_define)
+        set(_defines "${_define}")
+      endif()
+      set(_spv "${_out_dir}/${_name}.spv")
+      set(_cpp "${_out_dir}/${_name}_spv.cpp")
+      add_custom_command(
+        OUTPUT "${_cpp}"
+        COMMAND "${GLSLANG_VALIDATOR}" -V --target-env vulkan1.2 --quiet ${_defines} -o "${_spv}" "${_abs}"
+        COMMAND "${SPIRV_VAL}" --target-env vulkan1.2 "${_spv}"
+        COMMAND "${CMAKE_COMMAND}" -DHM_EMBED_SPV=${_spv} -DHM_EMBED_OUT=${_cpp} -DHM_EMBED_NAME=${_name}
+                -P "${_HM_SHADERS_SCRIPT}"
+        DEPENDS "${_abs}" ${_includes} "${_HM_SHADERS_SCRIPT}"
+        BYPRODUCTS "${_spv}"
+        COMMENT "SPIR-V: ${_name} (glslangValidator, spirv-val, embed)"
+        VERBATIM)
+      list(APPEND _sources "${_cpp}")
+      string(APPEND _decls "extern const uint32_t ${_name}_spv[];\nextern const size_t ${_name}_spv_size;  ///< bytes\n")
+    endforeach()
   endforeach()
 
   file(CONFIGURE OUTPUT "${_inc_dir}/hybridmodal_shaders.hpp" CONTENT
@@ -89,11 +104,7 @@ function(hm_embed_shaders target shader_list)
 #include <cstdint>
 
 namespace hm::shaders {
-${_decls}
-/// { name, words, size in bytes } of every embedded shader.
-#define HM_SHADER_TABLE \\
-${_list}
-}  // namespace hm::shaders
+${_decls}}  // namespace hm::shaders
 " @ONLY)
 
   target_sources(${target} PRIVATE ${_sources})

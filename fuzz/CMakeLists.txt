@@ -29,3 +29,6 @@ function(hm_add_fuzzer name source)
 endfunction()
 
 hm_add_fuzzer(fuzz_mesh fuzz_mesh.cpp)
+hm_add_fuzzer(fuzz_scene fuzz_scene.cpp)
+target_link_libraries(fuzz_scene PRIVATE nlohmann_json::nlohmann_json)
+hm_add_fuzzer(fuzz_model fuzz_model.cpp)

@@ -40,18 +40,19 @@ def main() -> int:
         K = sp.csc_matrix(scipy.io.mmread(f"{args.dir}/{name}_K.mtx"))
         M = sp.csc_matrix(scipy.io.mmread(f"{args.dir}/{name}_M.mtx"))
         sigma = -1e-6 * K.diagonal().mean() / M.diagonal().mean()
-        runs = []
+        runs, cpu = [], []
         vals = None
         for _ in range(max(1, args.repeat)):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             w, _v = sla.eigsh(K, k, M, sigma=sigma, which="LM")
             runs.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
             vals = np.sort(w)
         med = statistics.median(runs)
         print(f"  scipy eigsh {name}: n {K.shape[0]}, nnz(K) {K.nnz}, k {k}: median {med:.3f} s "
-              f"(runs {', '.join(f'{r:.3f}' for r in runs)}); lambda[6] {vals[6]:.6g}, lambda[-1] {vals[-1]:.6g}",
+              f"(runs {', '.join(f'{r:.3f}' for r in runs)}; CPU {statistics.median(cpu):.3f} s); lambda[6] {vals[6]:.6g}, lambda[-1] {vals[-1]:.6g}",
               file=sys.stderr)
-        out[name] = {"median_s": med, "runs_s": runs, "n": int(K.shape[0]), "nnz_K": int(K.nnz), "k": k,
+        out[name] = {"median_s": med, "runs_s": runs, "cpu_median_s": statistics.median(cpu), "cpu_runs_s": cpu, "n": int(K.shape[0]), "nnz_K": int(K.nnz), "k": k,
                      "sigma": sigma, "eigenvalues": [float(x) for x in vals],
                      "scipy": scipy.__version__, "numpy": np.__version__}
     if args.json:

@@ -16,7 +16,6 @@ cmake -S tests/consumer -B build/consumer -DCMAKE_PREFIX_PATH="$PWD/build/instal
 cmake --build build/consumer -j"$JOBS"
 ./build/consumer/consumer
 if [ "${HM_SKIP_SLOW:-0}" != "1" ]; then
-  ./scripts/fuzz.sh 30
-  ./scripts/sanitize.sh
+  ./scripts/sanitize.sh 30
 fi
 echo "all tests passed"

@@ -57,6 +57,14 @@ struct VulkanDeviceInfo {
 /// Fails only when there is no Vulkan loader or instance creation fails.
 Result<std::vector<VulkanDeviceInfo>> list_vulkan_devices();
 
+/// Shader arithmetic. Storage (basis, q, outputs) is float either way.
+enum class VulkanPrecision : uint8_t {
+    Auto = 0,    ///< Double where the device has shaderFloat64, else Float
+    Float = 1,   ///< float arithmetic: fastest; positions ~1e-6 of the bbox, normals up to ~5e-5 off the CPU's
+    Double = 2,  ///< double arithmetic on the float data: normals ~1e-6 off the CPU's; falls back to Float
+                 ///< (see double_precision()) when the device lacks shaderFloat64
+};
+
 /// Options of the Vulkan backend.
 struct VulkanBackendDesc {
     /// Enable VK_LAYER_KHRONOS_validation (+ synchronization validation) and a
@@ -73,6 +81,8 @@ struct VulkanBackendDesc {
     /// CPU backend's definition; true = rest normals rotated by R(w) (cheaper,
     /// ignores stretching; see docs/VULKAN.md for the difference).
     bool rotate_rest_normals = false;
+    /// Arithmetic precision of the shaders (docs/VULKAN.md: accuracy and cost).
+    VulkanPrecision precision = VulkanPrecision::Auto;
 };
 
 /// An engine's Vulkan device for adopt_vulkan_device(). The device must be
@@ -88,6 +98,9 @@ struct VulkanExternalDevice {
     /// The device was created with VkPhysicalDeviceVulkan12Features::timelineSemaphore;
     /// then every reconstruct also signals a timeline semaphore value.
     bool timeline_semaphores = false;
+    /// The device was created with VkPhysicalDeviceFeatures::shaderFloat64 (enables
+    /// VulkanPrecision::Double; otherwise the float shaders are used).
+    bool shader_float64 = false;
     /// Held around every vkQueueSubmit / vkQueueWaitIdle if the engine submits to
     /// the same queue from other threads (Vulkan requires external sync). Optional.
     std::mutex* queue_mutex = nullptr;
@@ -154,6 +167,8 @@ public:
     [[nodiscard]] VulkanDeviceInfo device_info() const;
     /// True when the basis is stored mode-major (see VulkanBackendDesc::basis_layout).
     [[nodiscard]] bool mode_major() const;
+    /// True when the shaders run in double arithmetic (VulkanBackendDesc::precision).
+    [[nodiscard]] bool double_precision() const;
 
     struct Impl;
 
@@ -171,6 +186,9 @@ Result<std::unique_ptr<VulkanBackend>> make_vulkan_backend(const VulkanBackendDe
 /// Creates a backend on the engine's device and queue. `desc.validation` and
 /// `desc.device_index` are ignored (the engine chose them); its messenger, if
 /// any, sees this backend's calls. The engine's objects are never destroyed.
+/// The device needs no extension; enable shaderFloat64 (and the Vulkan 1.2
+/// timelineSemaphore feature) when creating it to get double arithmetic (and
+/// timeline signalling), and say so in `device`.
 Result<std::unique_ptr<VulkanBackend>> adopt_vulkan_device(const VulkanExternalDevice& device,
                                                            const VulkanBackendDesc& desc = {});
 

@@ -13,8 +13,9 @@
 namespace hm {
 
 int default_constrained_cap(int k) {
-    // 6 * cap ~ 0.45 k keeps boundary deviation low while leaving the region free (DESIGN.md 1.3).
-    return std::max(1, static_cast<int>(std::lround(0.45 * k / 6.0)));
+    // 6 * cap ~ 0.55 k keeps boundary deviation low while leaving the region free (DESIGN.md 1.3;
+    // measured on the hybrid bar2, 50 modes: cap 4 -> 0.49%, cap 5 -> 0.18% max deviation).
+    return std::max(1, static_cast<int>(std::lround(0.55 * k / 6.0)));
 }
 
 namespace {

@@ -19,6 +19,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <random>
@@ -358,7 +359,8 @@ const Case kCases[] = {
 };
 
 /// Runs every case x regime on `vk` with `bodies` bodies and checks agreement.
-void check_against_cpu(hm::ReconstructionBackend& vk, const hm::Model& m, int bodies, const char* label) {
+void check_against_cpu(hm::ReconstructionBackend& vk, const hm::Model& m, int bodies, const char* label,
+                       double normal_tolerance = 1e-5) {
     auto cpu = hm::make_cpu_backend();
     for (const Regime& g : kRegimes) {
         std::vector<double> q;
@@ -389,7 +391,7 @@ void check_against_cpu(hm::ReconstructionBackend& vk, const hm::Model& m, int bo
             INFO(std::string(label) << ": " << std::string(g.name) << ", " << std::string(c.name) << ", " << bodies << " bodies: positions " << ag.pos
                        << " of the bbox diagonal, normals " << ag.nrm);
             CHECK(ag.pos <= 1e-5);
-            CHECK(ag.nrm <= 1e-5);
+            CHECK(ag.nrm <= normal_tolerance);
             if (c.normals) {  // normals are unit (or zero for interior tet nodes)
                 double worst = 0;
                 for (size_t v = 0; v < a.normals.size(); v += 3) {
@@ -436,10 +438,13 @@ TEST_CASE("vulkan: the series switch regime really straddles t = 0.5") {
 TEST_CASE("vulkan: backend matches the CPU reference (1 and 17 bodies)") {
     auto vk = make_backend();
     if (!vk) return;
-    MESSAGE("backend: " << vk->name() << (vk->mode_major() ? " (mode-major basis)" : " (vertex-major basis)"));
+    MESSAGE("backend: " << vk->name());
+    if (!vk->double_precision())
+        MESSAGE("the device has no shaderFloat64: float arithmetic, normals checked to 1e-4 instead of 1e-5");
+    const double nt = vk->double_precision() ? 1e-5 : 1e-4;
     hm::Model m = make_model(6, 3, 3, 0.1, Vector3d(3.0, -2.0, 1.5), 10);
-    check_against_cpu(*vk, m, 1, "single body");
-    check_against_cpu(*vk, m, 17, "17 bodies");
+    check_against_cpu(*vk, m, 1, "single body", nt);
+    check_against_cpu(*vk, m, 17, "17 bodies", nt);
     MESSAGE("worst agreement so far: positions " << g_worst.pos << " of the bbox diagonal, normals " << g_worst.nrm);
     CHECK(vk->validation_messages() == 0);
 }
@@ -469,7 +474,8 @@ TEST_CASE("vulkan: a model far from the origin keeps float precision") {
                 REQUIRE(vk->reconstruct(batch, &a).is_ok());
                 double pos_ulps = 0, nrm = 0;
                 for (size_t i = 0; i < a.positions.size(); ++i) {
-                    const double ulp = std::nextafter(std::abs(b.positions[i]), INFINITY) - std::abs(b.positions[i]);
+                    const float mag = std::abs(b.positions[i]);
+                    const double ulp = std::nextafter(mag, std::numeric_limits<float>::infinity()) - mag;
                     pos_ulps = std::max(pos_ulps, std::abs(double(a.positions[i]) - b.positions[i]) / ulp);
                 }
                 for (size_t i = 0; i < a.normals.size(); ++i) nrm = std::max(nrm, std::abs(double(a.normals[i]) - b.normals[i]));
@@ -481,6 +487,21 @@ TEST_CASE("vulkan: a model far from the origin keeps float precision") {
             }
         }
     }
+    CHECK(vk->validation_messages() == 0);
+}
+
+TEST_CASE("vulkan: float arithmetic (VulkanPrecision::Float)") {
+    // Float shaders: positions still within 1e-5 of the bbox; normals carry the
+    // float rounding of the warp (measured up to ~5e-5 under rotations near pi on
+    // fine render meshes), so they are held to 1e-4 here. docs/VULKAN.md.
+    hm::VulkanBackendDesc d;
+    d.precision = hm::VulkanPrecision::Float;
+    auto vk = make_backend(d);
+    if (!vk) return;
+    CHECK_FALSE(vk->double_precision());
+    hm::Model m = make_model(6, 3, 3, 0.1, Vector3d(3.0, -2.0, 1.5), 10);
+    check_against_cpu(*vk, m, 1, "float, single body", 1e-4);
+    check_against_cpu(*vk, m, 17, "float, 17 bodies", 1e-4);
     CHECK(vk->validation_messages() == 0);
 }
 
@@ -646,6 +667,7 @@ struct EngineDevice {
     VkDevice device = VK_NULL_HANDLE;
     uint32_t family = 0;
     bool timeline = false;
+    bool fp64 = false;
     std::string error;
 
     bool create() {
@@ -701,13 +723,17 @@ struct EngineDevice {
         auto en = vk_struct<VkPhysicalDeviceVulkan12Features>(VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_2_FEATURES);
         en.timelineSemaphore = f12.timelineSemaphore;
         timeline = f12.timelineSemaphore == VK_TRUE;
+        VkPhysicalDeviceFeatures2 enable = vk_struct<VkPhysicalDeviceFeatures2>(VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_FEATURES_2);
+        enable.pNext = &en;
+        enable.features.shaderFloat64 = f2.features.shaderFloat64;
+        fp64 = f2.features.shaderFloat64 == VK_TRUE;
         const float prio = 1.0f;
         auto qci = vk_struct<VkDeviceQueueCreateInfo>(VK_STRUCTURE_TYPE_DEVICE_QUEUE_CREATE_INFO);
         qci.queueFamilyIndex = family;
         qci.queueCount = 1;
         qci.pQueuePriorities = &prio;
         auto dci = vk_struct<VkDeviceCreateInfo>(VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO);
-        dci.pNext = &en;
+        dci.pNext = &enable;
         dci.queueCreateInfoCount = 1;
         dci.pQueueCreateInfos = &qci;
         if (VkResult r = vkCreateDevice(physical, &dci, nullptr, &device); r != VK_SUCCESS) {
@@ -727,6 +753,7 @@ struct EngineDevice {
         e.queue_index = 0;
         e.get_instance_proc_addr = vkGetInstanceProcAddr;  // the engine's loader entry
         e.timeline_semaphores = timeline;
+        e.shader_float64 = fp64;
         e.queue_mutex = mtx;
         return e;
     }

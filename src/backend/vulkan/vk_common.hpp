@@ -148,6 +148,7 @@ struct Context {
     std::mutex own_queue_mutex;         // guards our own queue when backends share it (external_device())
     std::vector<uint32_t> share_families;  // CONCURRENT output buffers with these (incl. queue_family)
     bool timeline = false;
+    bool fp64 = false;  // shaderFloat64 enabled on the device
     bool own_instance = false;
     bool own_device = false;
     bool validation = false;
@@ -235,7 +236,8 @@ struct Pipelines {
     VkPipeline normals = VK_NULL_HANDLE;
 };
 
-Status create_pipelines(Context& ctx, Pipelines& p);
+/// `fp64`: the HM_FP64=1 (double arithmetic) variants; needs ctx.fp64.
+Status create_pipelines(Context& ctx, Pipelines& p, bool fp64);
 void destroy_pipelines(Context& ctx, Pipelines& p);
 
 }  // namespace hm::vk

@@ -320,6 +320,10 @@ Result<std::unique_ptr<Context>> create_context(const VulkanBackendDesc& desc) {
     auto enable12 = vk::make<VkPhysicalDeviceVulkan12Features>(VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_2_FEATURES);
     enable12.timelineSemaphore = f12.timelineSemaphore;
     ctx->timeline = f12.timelineSemaphore == VK_TRUE;
+    auto enable = vk::make<VkPhysicalDeviceFeatures2>(VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_FEATURES_2);
+    enable.pNext = &enable12;
+    enable.features.shaderFloat64 = desc.precision == VulkanPrecision::Float ? VK_FALSE : f2.features.shaderFloat64;
+    ctx->fp64 = enable.features.shaderFloat64 == VK_TRUE;
 
     const float priority = 1.0f;
     auto qci = vk::make<VkDeviceQueueCreateInfo>(VK_STRUCTURE_TYPE_DEVICE_QUEUE_CREATE_INFO);
@@ -327,7 +331,7 @@ Result<std::unique_ptr<Context>> create_context(const VulkanBackendDesc& desc) {
     qci.queueCount = 1;
     qci.pQueuePriorities = &priority;
     auto dci = vk::make<VkDeviceCreateInfo>(VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO);
-    dci.pNext = &enable12;
+    dci.pNext = &enable;  // VkPhysicalDeviceFeatures2 chain (pEnabledFeatures stays null)
     dci.queueCreateInfoCount = 1;
     dci.pQueueCreateInfos = &qci;
     if (auto s = ctx->check(ctx->ifn.vkCreateDevice(ctx->physical, &dci, nullptr, &ctx->device), "vkCreateDevice"); !s)
@@ -370,6 +374,7 @@ Result<std::unique_ptr<Context>> adopt_context(const VulkanExternalDevice& ext) 
     ctx->queue_index = ext.queue_index;
     ctx->queue_mutex = ext.queue_mutex;
     ctx->timeline = ext.timeline_semaphores;
+    ctx->fp64 = ext.shader_float64;
     if (auto s = ctx->load_device_functions(); !s) return s;
     ctx->dfn.vkGetDeviceQueue(ctx->device, ctx->queue_family, ctx->queue_index, &ctx->queue);
     ctx->share_families = {ctx->queue_family};

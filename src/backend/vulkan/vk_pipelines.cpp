@@ -31,7 +31,7 @@ Status make_pipeline(Context& ctx, const Pipelines& p, const uint32_t* words, si
 
 }  // namespace
 
-Status create_pipelines(Context& ctx, Pipelines& p) {
+Status create_pipelines(Context& ctx, Pipelines& p, bool fp64) {
     VkDescriptorSetLayoutBinding bindings[kBindings]{};
     for (uint32_t i = 0; i < kBindings; ++i) {
         bindings[i].binding = i;
@@ -55,16 +55,22 @@ Status create_pipelines(Context& ctx, Pipelines& p) {
     if (auto s = ctx.check(ctx.dfn.vkCreatePipelineLayout(ctx.device, &pci, nullptr, &p.layout), "vkCreatePipelineLayout");
         !s)
         return s;
-    if (auto s = make_pipeline(ctx, p, shaders::reconstruct_copies_spv, shaders::reconstruct_copies_spv_size,
-                               "reconstruct_copies", &p.copies);
+    if (fp64 && !ctx.fp64) return Status::error("vulkan: double-precision shaders need shaderFloat64");
+    using namespace shaders;
+    if (auto s = fp64 ? make_pipeline(ctx, p, reconstruct_copies_fp64_spv, reconstruct_copies_fp64_spv_size,
+                                      "reconstruct_copies_fp64", &p.copies)
+                      : make_pipeline(ctx, p, reconstruct_copies_spv, reconstruct_copies_spv_size, "reconstruct_copies",
+                                      &p.copies);
         !s)
         return s;
-    if (auto s = make_pipeline(ctx, p, shaders::gather_vertices_spv, shaders::gather_vertices_spv_size,
-                               "gather_vertices", &p.gather);
+    if (auto s = fp64 ? make_pipeline(ctx, p, gather_vertices_fp64_spv, gather_vertices_fp64_spv_size,
+                                      "gather_vertices_fp64", &p.gather)
+                      : make_pipeline(ctx, p, gather_vertices_spv, gather_vertices_spv_size, "gather_vertices", &p.gather);
         !s)
         return s;
-    return make_pipeline(ctx, p, shaders::vertex_normals_spv, shaders::vertex_normals_spv_size, "vertex_normals",
-                         &p.normals);
+    return fp64 ? make_pipeline(ctx, p, vertex_normals_fp64_spv, vertex_normals_fp64_spv_size, "vertex_normals_fp64",
+                                &p.normals)
+                : make_pipeline(ctx, p, vertex_normals_spv, vertex_normals_spv_size, "vertex_normals", &p.normals);
 }
 
 void destroy_pipelines(Context& ctx, Pipelines& p) {

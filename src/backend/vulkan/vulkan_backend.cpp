@@ -27,7 +27,7 @@ struct TargetGpu {
 };
 
 struct ModelGpu {
-    std::array<size_t, 6> fingerprint{};
+    uint64_t fingerprint = 0;
     Eigen::Vector3d centre = Eigen::Vector3d::Zero();
     int copies = 0, modes = 0;
     Buffer copies_buf, basis;
@@ -53,9 +53,39 @@ struct Slot {
     bool descriptors_valid = false;
 };
 
-std::array<size_t, 6> fingerprint_of(const Model& m) {
-    return {m.rest_positions.size(), static_cast<size_t>(m.total_copies), static_cast<size_t>(m.total_modes),
-            m.render.rest.size(), m.render.triangles.size(), m.tets.size()};
+/// Cheap identity of a Model's contents, checked on every reconstruct: the GPU
+/// data is keyed by the Model's address, and a new Model built where a dead one
+/// lived (same address, often the same heap blocks) must not reuse stale data.
+/// Sizes, buffer addresses and ~100 sampled values (FNV-1a): O(regions), not O(size).
+uint64_t fingerprint_of(const Model& m) {
+    uint64_t h = 1469598103934665603ull;
+    auto mix = [&h](const void* p, size_t n) {
+        const auto* b = static_cast<const unsigned char*>(p);
+        for (size_t i = 0; i < n; ++i) h = (h ^ b[i]) * 1099511628211ull;
+    };
+    auto mix_value = [&mix](auto v) { mix(&v, sizeof(v)); };
+    auto sample = [&](const double* data, size_t n) {
+        mix_value(reinterpret_cast<uintptr_t>(data));
+        mix_value(n);
+        if (n == 0) return;
+        for (size_t i = 0; i < 16; ++i) mix_value(data[(i * 2654435761ull) % n]);
+        mix_value(data[n - 1]);
+    };
+    mix_value(m.total_copies);
+    mix_value(m.total_modes);
+    sample(m.rest_positions.empty() ? nullptr : m.rest_positions[0].data(), 3 * m.rest_positions.size());
+    for (const auto& R : m.regions) {
+        sample(R.phi.data(), static_cast<size_t>(R.phi.size()));
+        sample(R.psi.data(), static_cast<size_t>(R.psi.size()));
+    }
+    sample(m.render.rest.empty() ? nullptr : m.render.rest[0].data(), 3 * m.render.rest.size());
+    mix_value(m.render.triangles.size());
+    mix_value(m.boundary_triangles.size());
+    if (!m.render.embedding.empty()) {
+        mix_value(m.render.embedding.front().weight);
+        mix_value(m.render.embedding.back().copy);
+    }
+    return h;
 }
 
 }  // namespace
@@ -64,6 +94,7 @@ struct VulkanBackend::Impl {
     std::unique_ptr<vk::Context> ctx;
     VulkanBackendDesc desc;
     bool mode_major = false;
+    bool fp64 = false;
     vk::Pipelines pipes;
     VkCommandPool pool = VK_NULL_HANDLE;
     VkSemaphore timeline = VK_NULL_HANDLE;
@@ -83,7 +114,8 @@ struct VulkanBackend::Impl {
             mode_major = true;
         else
             mode_major = c.props.deviceType != VK_PHYSICAL_DEVICE_TYPE_CPU;
-        if (auto s = vk::create_pipelines(c, pipes); !s) return s;
+        fp64 = c.fp64 && desc.precision != VulkanPrecision::Float;
+        if (auto s = vk::create_pipelines(c, pipes, fp64); !s) return s;
         auto pci = vk::make<VkCommandPoolCreateInfo>(VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO);
         pci.flags = VK_COMMAND_POOL_CREATE_RESET_COMMAND_BUFFER_BIT;
         pci.queueFamilyIndex = c.queue_family;
@@ -582,7 +614,10 @@ struct VulkanBackend::Impl {
 VulkanBackend::VulkanBackend(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 VulkanBackend::~VulkanBackend() = default;
 
-std::string VulkanBackend::name() const { return std::string("vulkan (") + impl_->ctx->props.deviceName + ")"; }
+std::string VulkanBackend::name() const {
+    return std::string("vulkan (") + impl_->ctx->props.deviceName + (impl_->fp64 ? ", fp64" : ", fp32") +
+           (impl_->mode_major ? ", mode-major" : ", vertex-major") + ")";
+}
 
 Status VulkanBackend::reconstruct(const ReconstructBatch& batch, HostVertices* out) {
     return impl_->reconstruct(batch, out);
@@ -630,6 +665,7 @@ VulkanExternalDevice VulkanBackend::external_device() const {
     e.queue_index = c.queue_index;
     e.get_instance_proc_addr = reinterpret_cast<VkGetInstanceProcAddrFn>(c.gipa);
     e.timeline_semaphores = c.timeline;
+    e.shader_float64 = c.fp64;
     e.queue_mutex = c.queue_mutex;
     for (uint32_t f : c.share_families)
         if (f != c.queue_family) e.share_with_queue_families.push_back(f);
@@ -643,6 +679,8 @@ VulkanDeviceInfo VulkanBackend::device_info() const {
 }
 
 bool VulkanBackend::mode_major() const { return impl_->mode_major; }
+
+bool VulkanBackend::double_precision() const { return impl_->fp64; }
 
 Result<std::unique_ptr<VulkanBackend>> make_vulkan_backend(const VulkanBackendDesc& desc) {
     auto ctx = vk::create_context(desc);
