@@ -137,8 +137,9 @@ TEST_CASE("hybrid bake: rigid region basis, interface detection and the constrai
         const auto& I = model->interfaces[0];
         CHECK(I.nodes.size() == 9);  // the x = 0.75 plane of a 2x2 cross-section
         CHECK(static_cast<int>(I.constrained.size()) == std::min<int>(cap, 9));
-        CHECK(model->boundary_rank <= 6 * static_cast<int>(I.constrained.size()));
-        if (cap == 100) CHECK(model->boundary_rank < 6 * 9);  // redundant rows removed (rank-revealing)
+        CHECK(model->floating);
+        CHECK(model->boundary_rank - 6 <= 6 * static_cast<int>(I.constrained.size()));
+        if (cap == 100) CHECK(model->boundary_rank - 6 < 6 * 9);  // redundant rows removed (rank-revealing)
     }
 }
 
@@ -150,7 +151,7 @@ TEST_CASE("render-surface embedding reproduces the rest positions") {
     for (int i = 0; i < 200; ++i) s.vertices.emplace_back(u(g), 0.5 * u(g), 0.5 * u(g));
     for (int i = 0; i + 2 < 200; i += 3) s.triangles.push_back({i, i + 1, i + 2});
     auto model = bake(mesh, &s, hmtest::one_region_scene(1e6, 0.3, 1000, 10));
-    REQUIRE(model.is_ok());
+    REQUIRE_MESSAGE(model.is_ok(), model.message());
     const auto& emb = model->render.embedding;
     for (size_t v = 0; v < s.vertices.size(); ++v) {
         Eigen::Vector3d x = Eigen::Vector3d::Zero();

@@ -102,8 +102,20 @@ struct Model {
     Eigen::MatrixXd boundary_G_raw;           ///< 6 * constrained x total_modes
     Eigen::MatrixXd boundary_G;               ///< rank x total_modes (orthonormal rows)
     Eigen::VectorXd boundary_singular_values; ///< of boundary_G_raw, descending
-    int boundary_rank = 0;
+    int boundary_rank = 0;                    ///< rank of [G_raw; floating rows]
     int total_modes = 0;
+
+    // Floating frame (issue 7): a model with no anchored node is free. Its bodies
+    // get a rigid frame (position, orientation, momenta) that carries the global
+    // motion; the modal coordinates are relative to it, held there by 6 linear
+    // mean-axis (Tisserand) conditions on q built from the lumped masses:
+    //   sum_i m_i u_i = 0,  sum_i m_i (X_i - c) x u_i = 0   (u_i = Phi_i q, all copies).
+    // These rows are stacked under G_raw before the SVD, so boundary_G holds both.
+    bool floating = false;
+    Eigen::MatrixXd floating_G;                    ///< 6 x total_modes (empty when anchored)
+    double frame_mass = 0;                         ///< total lumped mass [kg]
+    Eigen::Vector3d frame_com = Eigen::Vector3d::Zero();      ///< rest centre of mass [m]
+    Eigen::Matrix3d frame_inertia = Eigen::Matrix3d::Zero();  ///< about frame_com, model axes [kg m^2]
     double bbox_diagonal = 0;                 ///< of the rest nodes [m]
 
     /// Free reduced DOFs left after the boundary constraints (total_modes - rank G).

@@ -8,6 +8,7 @@
 
 #include "hybridmodal/mesh.hpp"
 #include "hybridmodal/scene.hpp"
+#include "hybridmodal/status.hpp"
 
 namespace hm::reference {
 
@@ -39,6 +40,87 @@ private:
     Eigen::VectorXd u_, v_, lumped_;
     double alpha_, beta_, h_ = -1;
     std::unique_ptr<Factor> factor_;
+};
+
+/// Full-space co-rotational linear FEM (the accuracy reference for large
+/// rotations; docs/ACCURACY.md). Per tet e with rest nodes X_e and current nodes
+/// x_e (12-vectors), the rotation R_e is the polar rotation of the deformation
+/// gradient F = Ds Dm^-1 (SVD with the reflection fix, det R_e = +1), and
+///   f_e = -R_e K_e (R_e^T x_e - X_e),   K_e the rest linear stiffness,
+/// which is exactly zero under any rigid motion, whatever the angle.
+///
+/// Time stepping is LINEARLY IMPLICIT backward Euler, i.e. ONE Newton iteration
+/// per step (no iteration to convergence): with the rotations of the current
+/// state x0, K(x0) = sum_e R_e K_e R_e^T (rotation derivatives neglected) and
+///   (M + h C + h^2 K(x0)) v1 = M v0 + h (f_ext + f_el(x0)),   C = alpha M + beta K(x0),
+///   x1 = x0 + h v1,
+/// solved with a sparse LDLT (Eigen SimplicialLDLT, pattern analysed once,
+/// refactorised every step) on the free DOFs. Anchored nodes stay at rest.
+/// For small deformations it reduces to LinearFem.
+///
+/// Rigid regions are NOT modelled as rigid bodies: their tets are a very stiff
+/// isotropic material, E_rigid = rigid_factor * (max E of the non-rigid tets),
+/// nu = 0.3, with their own rho (rigid_factor default 1e4).
+class CorotationalFem {
+public:
+    struct Desc {
+        std::vector<double> E, nu, rho;      ///< per tet ([Pa], -, [kg/m^3]); E, nu of rigid tets are replaced
+        std::vector<uint8_t> anchored;       ///< per node: fixed at its rest position (empty: none)
+        std::vector<uint8_t> rigid;          ///< per tet: part of a rigid region (empty: none)
+        bool lumped = false;                 ///< lumped (row-sum) instead of consistent mass
+        double alpha = 0, beta = 0;          ///< Rayleigh damping C = alpha M + beta K(x)
+        double rigid_factor = 1e4;           ///< E_rigid = rigid_factor * max deformable E
+        double rigid_nu = 0.3;               ///< Poisson ratio of the rigid tets
+    };
+    /// The mesh should be valid (validate_tet_mesh). desc sizes must match it
+    /// (E, nu, rho, rigid: one per tet or rigid empty; anchored: one per node or
+    /// empty) with E > 0 for non-rigid tets; otherwise the solver is unusable:
+    /// status() says why and step() returns that error. Never throws.
+    CorotationalFem(const TetMesh& mesh, const Desc& desc);
+    /// Constructs and returns status() as an error if the desc was rejected.
+    static Result<CorotationalFem> create(const TetMesh& mesh, const Desc& desc);
+    [[nodiscard]] const Status& status() const { return status_; }
+    ~CorotationalFem();
+    CorotationalFem(CorotationalFem&&) noexcept;
+    CorotationalFem& operator=(CorotationalFem&&) noexcept;
+
+    /// One linearly implicit step of size h [s] with world nodal forces f_ext (3n, [N]).
+    /// Returns an error (state unchanged) if the factorisation fails or the result is not finite.
+    Status step(double h, const Eigen::VectorXd& f_ext);
+
+    [[nodiscard]] const Eigen::VectorXd& positions() const { return x_; }  ///< 3n world positions [m]
+    [[nodiscard]] const Eigen::VectorXd& velocity() const { return v_; }   ///< 3n [m/s]
+    [[nodiscard]] std::vector<Eigen::Vector3d> node_positions() const;      ///< positions() as points
+    [[nodiscard]] const Eigen::VectorXd& rest_positions() const { return X_; }
+    /// Sets the state (3n each). Anchored nodes keep whatever is given.
+    void set_state(const Eigen::VectorXd& x, const Eigen::VectorXd& v);
+
+    /// Elastic force f_el(x) = sum_e -R_e K_e (R_e^T x_e - X_e) (3n, [N]) at positions x.
+    [[nodiscard]] Eigen::VectorXd elastic_force(const Eigen::VectorXd& x) const;
+    /// Per-tet polar rotations at positions x.
+    [[nodiscard]] std::vector<Eigen::Matrix3d> rotations(const Eigen::VectorXd& x) const;
+
+    [[nodiscard]] const Eigen::SparseMatrix<double>& rest_stiffness() const { return K0_; }  ///< 3n x 3n, K(X)
+    [[nodiscard]] const Eigen::SparseMatrix<double>& mass_matrix() const { return M_; }      ///< 3n x 3n
+    [[nodiscard]] const Eigen::VectorXd& lumped_mass() const { return lumped_; }             ///< n [kg]
+    [[nodiscard]] const std::vector<uint8_t>& anchored() const { return anchored_; }
+    [[nodiscard]] double rigid_E() const { return rigid_E_; }  ///< E used for rigid tets (0 if none)
+
+    /// Builds a Desc for `mesh` from a scene and the region of each tet (e.g.
+    /// Model::tet_region, indices into scene.regions): materials per region,
+    /// rigid regions flagged (their E is set to the stiff value), anchors from
+    /// scene.anchors (same box test as the bake), mass lumping and Rayleigh
+    /// damping from the scene. Errors on mismatched sizes or unknown materials.
+    static Result<Desc> from_scene(const TetMesh& mesh, const SceneDesc& scene, const std::vector<int32_t>& tet_region);
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+    Eigen::SparseMatrix<double> K0_, M_;
+    Eigen::VectorXd X_, x_, v_, lumped_;
+    std::vector<uint8_t> anchored_;
+    double rigid_E_ = 0;
+    Status status_;
 };
 
 }  // namespace hm::reference

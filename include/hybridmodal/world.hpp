@@ -46,6 +46,20 @@ struct BodyDesc {
     double beta = 0.0;    ///< Rayleigh stiffness damping [s]
     bool warping = true;  ///< false: pure linear modal dynamics
     bool gravity = true;  ///< apply the world's gravity
+    // Free (unanchored) models only: the floating frame's initial motion.
+    Eigen::Vector3d linear_velocity = Eigen::Vector3d::Zero();   ///< of the centre of mass, world [m/s]
+    Eigen::Vector3d angular_velocity = Eigen::Vector3d::Zero();  ///< about the centre of mass, world [rad/s]
+};
+
+/// The floating frame of a free body (a model with no anchored node): the body's
+/// rigid motion. The modal coordinates describe the motion relative to it.
+struct FrameState {
+    bool floating = false;
+    Eigen::Vector3d position = Eigen::Vector3d::Zero();          ///< centre of mass, world [m]
+    Eigen::Quaterniond orientation = Eigen::Quaterniond::Identity();  ///< model -> world
+    Eigen::Vector3d velocity = Eigen::Vector3d::Zero();          ///< [m/s]
+    Eigen::Vector3d angular_velocity = Eigen::Vector3d::Zero();  ///< world [rad/s]
+    Eigen::Vector3d angular_momentum = Eigen::Vector3d::Zero();  ///< about the com, world [kg m^2/s]
 };
 
 /// The engine may run the world's parallel work on its own task system:
@@ -60,7 +74,7 @@ struct WorldDesc {
 
 /// What a body reports after a step.
 struct BodyStats {
-    double kinetic_energy = 0;        ///< 1/2 v^T v [J]
+    double kinetic_energy = 0;        ///< 1/2 v^T v (+ frame: 1/2 M V^2 + 1/2 w.L) [J]
     double elastic_energy = 0;        ///< 1/2 q^T K q [J]
     double potential_energy = 0;      ///< gravity, -sum m g.x [J]
     double constraint_residual = 0;   ///< |G v - rhs| of manipulation constraints after the solve
@@ -133,6 +147,15 @@ public:
     /// Render-mesh positions and normals through the world's backend (float, world space).
     Status render_vertices(BodyId body, HostVertices& out);
     Result<BodyStats> stats(BodyId body) const;
+    /// The floating frame (floating == false for anchored bodies).
+    Result<FrameState> frame(BodyId body) const;
+    /// Sets the frame's velocities of a free body (world, [m/s], [rad/s]).
+    Status set_frame_velocity(BodyId body, const Eigen::Vector3d& v, const Eigen::Vector3d& omega);
+
+    /// Anchors at runtime ("pick up"): hard position constraints holding every input
+    /// node whose rest position lies in `rest_box` at its current world position.
+    /// Remove the returned constraints to let go.
+    Result<std::vector<ConstraintId>> pin_nodes(BodyId body, const Box& rest_box);
 
     /// Replaces the reconstruction backend (default: CPU). The world keeps it.
     void set_backend(std::unique_ptr<ReconstructionBackend> backend);

@@ -100,6 +100,7 @@ void bake_region(const Model& model, RegionModel& R, const SceneDesc& scene, con
     if (ncomp > 1 && !rigid)
         info.warnings.push_back(where + ": " + std::to_string(ncomp) + " disconnected pieces (each gets its own rigid modes)");
     std::vector<Eigen::MatrixXd> rphi, rrot;
+    std::vector<int> rcomp;  // component of each rigid column
     int rcols = 0;
     for (int c = 0; c < (rigid ? 1 : ncomp); ++c) {
         std::vector<int> subset;
@@ -112,6 +113,7 @@ void bake_region(const Model& model, RegionModel& R, const SceneDesc& scene, con
             R.inertia = rm.inertia;
         }
         rcols += static_cast<int>(rm.phi.cols());
+        for (int j = 0; j < rm.phi.cols(); ++j) rcomp.push_back(rigid ? 0 : c);
         rphi.push_back(std::move(rm.phi));
         rrot.push_back(std::move(rm.rot));
     }
@@ -174,7 +176,8 @@ void bake_region(const Model& model, RegionModel& R, const SceneDesc& scene, con
     t0 = Clock::now();
     const Eigen::SparseMatrix<double> C = fem::rotation_operator(X, lt);
     R.psi = C * R.phi;
-    for (int i = 0; i < n; ++i) R.psi.block(3 * i, 0, 3, rcols) = rigidRot;
+    for (int i = 0; i < n; ++i)
+        for (int j = 0; j < rcols; ++j) R.psi.block(3 * i, j, 3, 1) = comp[i] == rcomp[j] ? Eigen::Vector3d(rigidRot.col(j)) : Eigen::Vector3d::Zero();
     t_psi += seconds_since(t0);
     (void)scene;
 }
@@ -240,6 +243,18 @@ Model bake_impl(const TetMesh& mesh, const SurfaceMesh* surface, const SceneDesc
         for (size_t r = 0; r < model.regions.size(); ++r)
             for (int32_t g : model.regions[r].nodes) regions_of[g].push_back(static_cast<int>(r));
         std::map<std::pair<int, int>, std::vector<int32_t>> shared;
+        std::vector<std::vector<int>> comp(model.regions.size());  // connected piece of each local node
+        for (size_t r = 0; r < model.regions.size(); ++r) {
+            const auto& R = model.regions[r];
+            std::vector<std::array<int32_t, 4>> lt;
+            for (int32_t e : R.tets) {
+                std::array<int32_t, 4> t{};
+                for (int a = 0; a < 4; ++a)
+                    t[a] = static_cast<int32_t>(std::lower_bound(R.nodes.begin(), R.nodes.end(), model.tets[e][a]) - R.nodes.begin());
+                lt.push_back(t);
+            }
+            comp[r] = baking::components(R.local_nodes(), lt, nullptr);
+        }
         for (size_t g = 0; g < mesh.nodes.size(); ++g)
             for (size_t i = 0; i < regions_of[g].size(); ++i)
                 for (size_t j = i + 1; j < regions_of[g].size(); ++j)
@@ -254,19 +269,25 @@ Model bake_impl(const TetMesh& mesh, const SurfaceMesh* surface, const SceneDesc
             auto local = [](const RegionModel& R, int32_t g) {
                 return static_cast<int32_t>(std::lower_bound(R.nodes.begin(), R.nodes.end(), g) - R.nodes.begin());
             };
-            std::vector<int32_t> candidates;
             for (int32_t g : nodes) {
                 I.local_a.push_back(local(A, g));
                 I.local_b.push_back(local(B, g));
-                if (!anchored[g]) candidates.push_back(g);
             }
             const int k = std::min(A.kind == RegionKind::Deformable ? A.modes() : 1 << 30,
                                    B.kind == RegionKind::Deformable ? B.modes() : 1 << 30);
             const int cap = scene.max_constrained_nodes >= 0 ? scene.max_constrained_nodes
                                                              : default_constrained_cap(k == (1 << 30) ? 6 : k);
-            const auto chosen = baking::spread_subset(mesh.nodes, candidates, cap);
-            for (int32_t g : chosen)
-                I.constrained.push_back(static_cast<int32_t>(std::find(nodes.begin(), nodes.end(), g) - nodes.begin()));
+            // The cap applies per connected piece of the interface (pieces of region a x pieces
+            // of region b), so that every piece of a split region is tied to its neighbour.
+            std::map<std::pair<int, int>, std::vector<int32_t>> pieces;
+            for (size_t j = 0; j < nodes.size(); ++j)
+                if (!anchored[nodes[j]])
+                    pieces[{comp[I.region_a][I.local_a[j]], comp[I.region_b][I.local_b[j]]}].push_back(nodes[j]);
+            for (const auto& [key, cand] : pieces) {
+                const auto chosen = baking::spread_subset(mesh.nodes, cand, cap);
+                for (int32_t g : chosen)
+                    I.constrained.push_back(static_cast<int32_t>(std::find(nodes.begin(), nodes.end(), g) - nodes.begin()));
+            }
             std::sort(I.constrained.begin(), I.constrained.end());
             model.interfaces.push_back(std::move(I));
         }

@@ -151,11 +151,52 @@ Status Model::finalize() {
             row += 6;
         }
     }
+    // Frame mass properties (lumped) and, for a free model, the mean-axis rows.
+    floating = true;
+    for (const auto& R : regions)
+        for (auto a : R.anchored) floating = floating && !a;
+    frame_mass = 0;
+    frame_com.setZero();
+    for (const auto& R : regions)
+        for (int i = 0; i < R.local_nodes(); ++i) {
+            frame_mass += R.node_mass[i];
+            frame_com += R.node_mass[i] * rest_positions[R.nodes[i]];
+        }
+    if (!(frame_mass > 0)) return Status::error("model: zero total mass");
+    frame_com /= frame_mass;
+    frame_inertia.setZero();
+    for (const auto& R : regions)
+        for (int i = 0; i < R.local_nodes(); ++i) {
+            const Eigen::Vector3d r = rest_positions[R.nodes[i]] - frame_com;
+            frame_inertia += R.node_mass[i] * (r.squaredNorm() * Eigen::Matrix3d::Identity() - r * r.transpose());
+        }
+    floating_G.resize(0, total_modes);
+    if (floating) {
+        floating_G.setZero(6, total_modes);
+        for (const auto& R : regions)
+            for (int i = 0; i < R.local_nodes(); ++i) {
+                const double mi = R.node_mass[i];
+                const Eigen::Vector3d r = rest_positions[R.nodes[i]] - frame_com;
+                Eigen::Matrix3d rx;
+                rx << 0, -r.z(), r.y(), r.z(), 0, -r.x(), -r.y(), r.x(), 0;
+                const auto phi = R.phi.middleRows(3 * i, 3);
+                floating_G.block(0, R.offset, 3, R.modes()) += mi * phi;
+                floating_G.block(3, R.offset, 3, R.modes()) += (mi / L) * (rx * phi);
+            }
+        // scale to the boundary rows' magnitude for a balanced rank decision
+        const double fs = floating_G.norm(), bs = boundary_G_raw.rows() ? boundary_G_raw.norm() : fs;
+        if (fs > 0) floating_G *= bs / fs;
+    }
     boundary_rank = 0;
     boundary_singular_values.resize(0);
     boundary_G.resize(0, total_modes);
-    if (rows > 0 && total_modes > 0) {
-        Eigen::JacobiSVD<Eigen::MatrixXd> svd(boundary_G_raw, Eigen::ComputeThinV);
+    const Eigen::MatrixXd stacked = [&] {
+        Eigen::MatrixXd st(boundary_G_raw.rows() + floating_G.rows(), total_modes);
+        st << boundary_G_raw, floating_G;
+        return st;
+    }();
+    if (stacked.rows() > 0 && total_modes > 0) {
+        Eigen::JacobiSVD<Eigen::MatrixXd> svd(stacked, Eigen::ComputeThinV);
         boundary_singular_values = svd.singularValues();
         const double smax = boundary_singular_values.size() ? boundary_singular_values[0] : 0.0;
         for (int i = 0; i < boundary_singular_values.size(); ++i)

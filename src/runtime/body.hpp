@@ -2,6 +2,7 @@
 #pragma once
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <optional>
 #include <vector>
 
@@ -30,8 +31,28 @@ struct SchurCache {
     bool valid = false;
 };
 
+/// Floating frame of a free body: the body's rigid motion. World positions are
+/// x = p + R (x_local - c), with x_local the warped model-space position and c
+/// the model's rest centre of mass; so desc.transform = T(p) R T(-c).
+struct Frame {
+    Eigen::Vector3d p = Eigen::Vector3d::Zero();  ///< centre of mass, world [m]
+    Eigen::Quaterniond R = Eigen::Quaterniond::Identity();  ///< model -> world rotation
+    Eigen::Vector3d V = Eigen::Vector3d::Zero();  ///< centre-of-mass velocity, world [m/s]
+    Eigen::Vector3d L = Eigen::Vector3d::Zero();  ///< angular momentum about the com, world [kg m^2/s]
+    Eigen::Matrix3d P = Eigen::Matrix3d::Identity();  ///< principal axes (model frame), det +1
+    Eigen::Vector3d I = Eigen::Vector3d::Ones();  ///< principal moments [kg m^2]
+    /// Angular velocity, world [rad/s].
+    [[nodiscard]] Eigen::Vector3d omega() const {
+        const Eigen::Matrix3d Rm = R.toRotationMatrix();
+        const Eigen::Vector3d Lp = P.transpose() * (Rm.transpose() * L);
+        return Rm * (P * Lp.cwiseQuotient(I));
+    }
+};
+
 struct Body {
     ModelPtr model;
+    bool floating = false;
+    Frame frame;
     BodyDesc desc;
     Eigen::VectorXd q, v;                 ///< reduced state
     std::vector<std::pair<int, Eigen::Vector3d>> forces;  ///< (copy index, model-space force [N]) this step
@@ -48,8 +69,17 @@ struct Body {
 Status step_body(Body& body, const std::vector<const Manip*>& manips, const Eigen::Vector3d& gravity_world, double h);
 
 /// Reduced generalised force: f_hat = sum_i Phi_i^T R_i^T f_i (+ gravity from lumped masses),
-/// all in model space.
-Eigen::VectorXd reduced_force(const Body& body, const Eigen::Vector3d& gravity_model);
+/// all in model space. For a floating body `accel` is the frame's linear acceleration and
+/// `omega` its angular velocity (model axes): each node also feels the inertial forces
+/// -m_i accel (linear) and -m_i omega x (omega x r_i) (centrifugal, r_i from the rest com).
+Eigen::VectorXd reduced_force(const Body& body, const Eigen::Vector3d& gravity_model,
+                              const Eigen::Vector3d& accel = Eigen::Vector3d::Zero(),
+                              const Eigen::Vector3d& omega = Eigen::Vector3d::Zero());
+
+/// Sets desc.transform from the frame.
+void sync_transform(Body& body);
+/// Initialises the frame of a floating body from desc (transform, velocities).
+void init_frame(Body& body, const Eigen::Vector3d& v_world, const Eigen::Vector3d& omega_world);
 
 /// Model-space positions of every node copy (3 per copy).
 void copy_positions(const Body& body, std::vector<double>& out);

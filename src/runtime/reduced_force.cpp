@@ -1,15 +1,21 @@
 // Force projection into the reduced space: f_hat = sum_i Phi_i^T R(w_i)^T f_i.
+#include <Eigen/Eigenvalues>
+
 #include "hybridmodal/cpu_backend.hpp"
 #include "hybridmodal/warping.hpp"
 #include "runtime/body.hpp"
 
 namespace hm::rt {
 
-Eigen::VectorXd reduced_force(const Body& body, const Eigen::Vector3d& g) {
+Eigen::VectorXd reduced_force(const Body& body, const Eigen::Vector3d& g_in, const Eigen::Vector3d& accel,
+                              const Eigen::Vector3d& omega) {
     const Model& m = *body.model;
     Eigen::VectorXd f = Eigen::VectorXd::Zero(m.total_modes);
     const bool warping = body.desc.warping;
-    const bool gravity = body.desc.gravity && g.squaredNorm() > 0;
+    // Uniform body force per unit mass: gravity minus the frame's acceleration.
+    const Eigen::Vector3d g = (body.desc.gravity ? g_in : Eigen::Vector3d::Zero()) - accel;
+    const bool spin = omega.squaredNorm() > 0;
+    const bool gravity = g.squaredNorm() > 0 || spin;
     // Point forces per copy, grouped per region.
     std::vector<std::vector<std::pair<int, Eigen::Vector3d>>> per(m.regions.size());
     for (const auto& [c, F] : body.forces) per[m.copy_region[c]].emplace_back(m.copy_local[c], F);
@@ -18,15 +24,20 @@ Eigen::VectorXd reduced_force(const Body& body, const Eigen::Vector3d& g) {
         const int k = R.modes();
         if (k == 0 || (!gravity && per[r].empty())) continue;
         const Eigen::Map<const Eigen::VectorXd> qr(body.q.data() + R.offset, k);
+        auto body_force = [&](const RegionModel& Rg, int i) -> Eigen::Vector3d {
+            Eigen::Vector3d a = g;
+            if (spin) a -= omega.cross(omega.cross(m.rest_positions[Rg.nodes[i]] - m.frame_com));
+            return Rg.node_mass[i] * a;
+        };
         if (gravity) {
             // Every node carries m_i g: form the stacked local forces, one transposed GEMV.
             Eigen::VectorXd fl(3 * R.local_nodes());
             if (warping) {
                 const Eigen::VectorXd w = R.psi * qr;
                 for (int i = 0; i < R.local_nodes(); ++i)
-                    fl.segment<3>(3 * i) = warp::apply_RT<double>(w.segment<3>(3 * i), R.node_mass[i] * g);
+                    fl.segment<3>(3 * i) = warp::apply_RT<double>(w.segment<3>(3 * i), body_force(R, i));
             } else {
-                for (int i = 0; i < R.local_nodes(); ++i) fl.segment<3>(3 * i) = R.node_mass[i] * g;
+                for (int i = 0; i < R.local_nodes(); ++i) fl.segment<3>(3 * i) = body_force(R, i);
             }
             for (const auto& [l, F] : per[r])
                 fl.segment<3>(3 * l) += warping ? warp::apply_RT<double>(R.psi.middleRows<3>(3 * l) * qr, F) : F;
@@ -39,6 +50,27 @@ Eigen::VectorXd reduced_force(const Body& body, const Eigen::Vector3d& g) {
         }
     }
     return f;
+}
+
+void sync_transform(Body& b) {
+    const Eigen::Matrix3d R = b.frame.R.toRotationMatrix();
+    b.desc.transform.linear() = R;
+    b.desc.transform.translation() = b.frame.p - R * b.model->frame_com;
+}
+
+void init_frame(Body& b, const Eigen::Vector3d& v, const Eigen::Vector3d& w) {
+    const Model& m = *b.model;
+    Frame& F = b.frame;
+    F.R = Eigen::Quaterniond(b.desc.transform.linear()).normalized();
+    F.p = b.desc.transform * m.frame_com;
+    F.V = v;
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(m.frame_inertia);
+    F.P = es.eigenvectors();
+    if (F.P.determinant() < 0) F.P.col(2) *= -1;
+    F.I = es.eigenvalues().cwiseMax(1e-300);
+    const Eigen::Matrix3d R = F.R.toRotationMatrix();
+    F.L = R * m.frame_inertia * (R.transpose() * w);
+    sync_transform(b);
 }
 
 void copy_positions(const Body& body, std::vector<double>& out) {

@@ -67,6 +67,10 @@ Result<BodyId> World::create_body(ModelPtr model, const BodyDesc& desc) {
     b.desc = desc;
     b.q = Eigen::VectorXd::Zero(b.model->total_modes);
     b.v = Eigen::VectorXd::Zero(b.model->total_modes);
+    if (!desc.linear_velocity.allFinite() || !desc.angular_velocity.allFinite())
+        return Result<BodyId>::failure("create_body: non-finite initial velocity");
+    b.floating = b.model->floating;
+    if (b.floating) rt::init_frame(b, desc.linear_velocity, desc.angular_velocity);
     uint32_t slot;
     if (!impl_->free_bodies.empty()) {
         slot = impl_->free_bodies.back();
@@ -119,6 +123,11 @@ Status World::set_transform(BodyId id, const Eigen::Isometry3d& T) {
     if ((R.transpose() * R - Eigen::Matrix3d::Identity()).norm() > 1e-6 || R.determinant() < 0)
         return Status::error("set_transform: the linear part is not a rotation");
     b->desc.transform = T;
+    if (b->floating) {
+        b->frame.R = Eigen::Quaterniond(R).normalized();
+        b->frame.p = T * b->model->frame_com;
+        rt::sync_transform(*b);
+    }
     return Status::ok();
 }
 Status World::set_warping(BodyId id, bool on) {
@@ -392,6 +401,7 @@ Result<BodyStats> World::stats(BodyId id) const {
     const Model& m = *b->model;
     BodyStats s;
     s.kinetic_energy = 0.5 * b->v.squaredNorm();
+    if (b->floating) s.kinetic_energy += 0.5 * m.frame_mass * b->frame.V.squaredNorm() + 0.5 * b->frame.omega().dot(b->frame.L);
     for (const auto& R : m.regions)
         s.elastic_energy += 0.5 * (R.eigenvalues.array() * b->q.segment(R.offset, R.modes()).array().square()).sum();
     std::vector<double> cp;
@@ -421,6 +431,47 @@ Result<BodyStats> World::stats(BodyId id) const {
     s.active_constraints = static_cast<int>(b->constraints.size());
     s.free_dofs = b->last_free_dofs ? b->last_free_dofs : m.free_dofs();
     return s;
+}
+
+Result<FrameState> World::frame(BodyId id) const {
+    const auto* b = impl_->get(id);
+    if (!b) return Result<FrameState>::failure("frame: " + bad_body(id));
+    FrameState f;
+    f.floating = b->floating;
+    if (b->floating) {
+        f.position = b->frame.p;
+        f.orientation = b->frame.R;
+        f.velocity = b->frame.V;
+        f.angular_velocity = b->frame.omega();
+        f.angular_momentum = b->frame.L;
+    } else {
+        f.position = b->desc.transform * b->model->frame_com;
+        f.orientation = Eigen::Quaterniond(b->desc.transform.linear());
+    }
+    return f;
+}
+
+Status World::set_frame_velocity(BodyId id, const Eigen::Vector3d& v, const Eigen::Vector3d& w) {
+    auto* b = impl_->get(id);
+    if (!b) return Status::error("set_frame_velocity: " + bad_body(id));
+    if (!b->floating) return Status::error("set_frame_velocity: the body is anchored (no floating frame)");
+    if (!v.allFinite() || !w.allFinite()) return Status::error("set_frame_velocity: non-finite velocity");
+    b->frame.V = v;
+    const Eigen::Matrix3d R = b->frame.R.toRotationMatrix();
+    b->frame.L = R * b->model->frame_inertia * (R.transpose() * w);
+    return Status::ok();
+}
+
+Result<std::vector<ConstraintId>> World::pin_nodes(BodyId id, const Box& box) {
+    auto* b = impl_->get(id);
+    if (!b) return Result<std::vector<ConstraintId>>::failure("pin_nodes: " + bad_body(id));
+    std::vector<Eigen::Vector3d> x;
+    node_positions(id, x);
+    std::vector<ConstraintId> out;
+    for (size_t i = 0; i < x.size(); ++i)
+        if (box.contains(b->model->rest_positions[i])) out.push_back(*add_position_constraint(id, static_cast<int>(i), x[i]));
+    if (out.empty()) return Result<std::vector<ConstraintId>>::failure("pin_nodes: no node's rest position is inside the box");
+    return out;
 }
 
 void World::set_backend(std::unique_ptr<ReconstructionBackend> backend) {

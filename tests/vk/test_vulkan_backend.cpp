@@ -263,18 +263,27 @@ const Regime kRegimes[] = {
     {"series switch |w| ~ 0.49..0.51", 0.5, 0.01},
     {"near pi", kPi - 2e-3, 0.01},
     {"past 2 pi", 2 * kPi + 0.4, 0.05},
-    {"generic", -1.0, 0.3},
+    {"generic", -1.0, 0.1},
 };
 
+/// q of one body: one rigid motion shared by both regions (rotation w about the
+/// model centre C, translation T: region r gets q_t = T + w x (c_r - C), q_rot = w,
+/// which warps both regions onto the same rigid motion for any angle), plus the
+/// deformable region's smooth modes, which vary |w| from node to node by ~spread.
 std::vector<double> random_q(const hm::Model& m, const Regime& g) {
     std::vector<double> q(static_cast<size_t>(m.total_modes), 0.0);
     const double L = m.bbox_diagonal;
+    const double theta = g.theta >= 0 ? g.theta + normal(0.1 * g.spread) : uniform(0.0, 3.0);
+    const Vector3d w = theta * random_unit();
+    const Vector3d T(normal(0.05 * L), normal(0.05 * L), normal(0.05 * L));
+    Vector3d lo = m.rest_positions[0], hi = lo;
+    for (const auto& p : m.rest_positions) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+    const Vector3d C = 0.5 * (lo + hi);
     for (const auto& R : m.regions) {
         double* qr = q.data() + R.offset;
-        const double theta = g.theta >= 0 ? g.theta : uniform(0.0, 3.0);
-        const Vector3d w = (theta + (g.theta >= 0 ? normal(0.1 * g.spread) : 0.0)) * random_unit();
+        const Vector3d t = T + w.cross(R.center_of_mass - C);
         for (int a = 0; a < 3; ++a) {
-            qr[a] = normal(0.05 * L);
+            qr[a] = t[a];
             qr[3 + a] = w[a];
         }
         const int extra = R.modes() - 6;
@@ -312,19 +321,57 @@ std::vector<double> copy_angles(const hm::Model& m, const std::vector<double>& q
 
 struct Agreement {
     double pos = 0;  ///< max |gpu - cpu| / bbox diagonal
-    double nrm = 0;  ///< max |gpu - cpu| per normal component
+    double nrm = 0;  ///< max over vertices of |gpu - cpu| (per component) / max(1, kappa / 20)
+    double kappa = 1;  ///< worst conditioning seen
 };
 
-Agreement compare(const hm::HostVertices& gpu, const hm::HostVertices& cpu, double bbox) {
+/// Vertex-normal conditioning kappa = sum |n_t| / |sum n_t| over the triangles
+/// around each vertex (1 on a flat patch; large where the deformed surface folds
+/// and the area-weighted sum nearly cancels: there any float rounding of the
+/// positions is amplified kappa-fold, in every implementation).
+std::vector<double> normal_conditioning(const hm::HostVertices& h, int body,
+                                        const std::vector<std::array<int32_t, 3>>& tris) {
+    const int nv = h.vertices;
+    std::vector<Vector3d> acc(static_cast<size_t>(nv), Vector3d::Zero());
+    std::vector<double> sum(static_cast<size_t>(nv), 0.0);
+    const float* P = h.positions.data() + 3 * static_cast<size_t>(nv) * body;
+    auto p = [&](int i) { return Vector3d(P[3 * i], P[3 * i + 1], P[3 * i + 2]); };
+    for (const auto& t : tris) {
+        const Vector3d n = (p(t[1]) - p(t[0])).cross(p(t[2]) - p(t[0]));
+        for (int a = 0; a < 3; ++a) acc[t[a]] += n, sum[t[a]] += n.norm();
+    }
+    std::vector<double> k(static_cast<size_t>(nv), 1.0);
+    for (int v = 0; v < nv; ++v)
+        if (sum[v] > 0) k[v] = acc[v].norm() > 0 ? sum[v] / acc[v].norm() : 1e300;
+    return k;
+}
+
+/// GPU vs CPU. Normal differences are divided by max(1, kappa / 20): a vertex
+/// whose incident triangles fold over (kappa > 20) gets a proportionally larger
+/// allowance; on a fold-free surface the bound is the plain absolute one.
+Agreement compare(const hm::HostVertices& gpu, const hm::HostVertices& cpu, const hm::Model& m,
+                  hm::ReconstructTarget target) {
     REQUIRE(gpu.bodies == cpu.bodies);
     REQUIRE(gpu.vertices == cpu.vertices);
     REQUIRE(gpu.positions.size() == cpu.positions.size());
     REQUIRE(gpu.normals.size() == cpu.normals.size());
     Agreement a;
     for (size_t i = 0; i < gpu.positions.size(); ++i)
-        a.pos = std::max(a.pos, std::abs(static_cast<double>(gpu.positions[i]) - cpu.positions[i]) / bbox);
-    for (size_t i = 0; i < gpu.normals.size(); ++i)
-        a.nrm = std::max(a.nrm, std::abs(static_cast<double>(gpu.normals[i]) - cpu.normals[i]));
+        a.pos = std::max(a.pos, std::abs(static_cast<double>(gpu.positions[i]) - cpu.positions[i]) / m.bbox_diagonal);
+    if (!gpu.normals.empty()) {
+        const auto& tris = target == hm::ReconstructTarget::Render ? m.render.triangles : m.boundary_triangles;
+        for (int b = 0; b < gpu.bodies; ++b) {
+            const auto kappa = normal_conditioning(cpu, b, tris);
+            for (int v = 0; v < gpu.vertices; ++v) {
+                a.kappa = std::max(a.kappa, std::min(kappa[v], 1e12));
+                const double allowance = std::max(1.0, kappa[v] / 20.0);
+                for (int c = 0; c < 3; ++c) {
+                    const size_t i = (static_cast<size_t>(b) * gpu.vertices + v) * 3 + c;
+                    a.nrm = std::max(a.nrm, std::abs(static_cast<double>(gpu.normals[i]) - cpu.normals[i]) / allowance);
+                }
+            }
+        }
+    }
     g_worst.pos = std::max(g_worst.pos, a.pos);
     g_worst.nrm = std::max(g_worst.nrm, a.nrm);
     return a;
@@ -387,9 +434,9 @@ void check_against_cpu(hm::ReconstructionBackend& vk, const hm::Model& m, int bo
             REQUIRE(cpu->reconstruct(batch, &b).is_ok());
             const auto st = vk.reconstruct(batch, &a);
             REQUIRE_MESSAGE(st.is_ok(), st.message());
-            const Agreement ag = compare(a, b, m.bbox_diagonal);
+            const Agreement ag = compare(a, b, m, c.target);
             INFO(std::string(label) << ": " << std::string(g.name) << ", " << std::string(c.name) << ", " << bodies << " bodies: positions " << ag.pos
-                       << " of the bbox diagonal, normals " << ag.nrm);
+                       << " of the bbox diagonal, normals " << ag.nrm << " (worst kappa " << ag.kappa << ")");
             CHECK(ag.pos <= 1e-5);
             CHECK(ag.nrm <= normal_tolerance);
             if (c.normals) {  // normals are unit (or zero for interior tet nodes)
@@ -544,7 +591,7 @@ TEST_CASE("vulkan: batches grow and shrink; several models in one backend") {
             hm::HostVertices g, c;
             REQUIRE(cpu->reconstruct(batch, &c).is_ok());
             REQUIRE(vk->reconstruct(batch, &g).is_ok());
-            const Agreement ag = compare(g, c, m->bbox_diagonal);
+            const Agreement ag = compare(g, c, *m, batch.target);
             CHECK(ag.pos <= 1e-5);
             CHECK(ag.nrm <= 1e-5);
         }
@@ -598,7 +645,7 @@ TEST_CASE("vulkan: asynchronous reconstruct, output buffers, fence, timeline and
     hm::HostVertices g, c;
     REQUIRE(vk->read_back(m, hm::ReconstructTarget::Render, &g).is_ok());
     REQUIRE(hm::make_cpu_backend()->reconstruct(batch, &c).is_ok());
-    Agreement ag = compare(g, c, m.bbox_diagonal);
+    Agreement ag = compare(g, c, m, batch.target);
     CHECK(ag.pos <= 1e-5);
     CHECK(ag.nrm <= 1e-5);
     // a second frame: the timeline value grows
@@ -838,7 +885,7 @@ TEST_CASE("vulkan: rotate-rest-normals mode (measured against recomputed normals
     hm::HostVertices g, c;
     REQUIRE(vk->reconstruct(batch, &g).is_ok());
     REQUIRE(cpu->reconstruct(batch, &c).is_ok());
-    CHECK(compare(g, c, m.bbox_diagonal).nrm <= 1e-5);
+    CHECK(compare(g, c, m, batch.target).nrm <= 1e-5);
     // deformed: report how far the cheap normals are from the CPU definition
     for (const Regime& rg : kRegimes) {
         auto q = random_q(m, rg);

@@ -480,7 +480,8 @@ struct VulkanBackend::Impl {
         if (!batch.model) return Status::error("vulkan backend: batch has no model");
         if (batch.bodies < 0 || (batch.bodies > 0 && !batch.q)) return Status::error("vulkan backend: bad batch");
         const Model& m = *batch.model;
-        if (m.copy_region.size() != static_cast<size_t>(m.total_copies) || m.node_embedding.size() != m.rest_positions.size())
+        if (m.regions.empty() || m.total_copies == 0 || m.copy_region.size() != static_cast<size_t>(m.total_copies) ||
+            m.node_embedding.size() != m.rest_positions.size())
             return Status::error("vulkan backend: model is not finalized (call Model::finalize())");
         const int nv = target_vertex_count(m, batch.target);
         if (batch.bodies == 0) {

@@ -1,0 +1,163 @@
+// Free bodies: the floating frame (issue 7).
+#include <doctest/doctest.h>
+
+#include <Eigen/Dense>
+
+#include "test_util.hpp"
+
+using namespace hm;
+
+namespace {
+ModelPtr share(Result<Model> m) {
+    REQUIRE_MESSAGE(m.is_ok(), m.message());
+    return std::make_shared<const Model>(std::move(m.value()));
+}
+
+// deformable, rigid-only and hybrid variants of a free 0.8 x 0.3 x 0.2 block
+SceneDesc free_scene(int variant) {
+    auto s = hmtest::one_region_scene(2e5, 0.4, 1000, 16);
+    s.materials["bone"] = Material{1e9, 0.3, 2500};
+    if (variant == 1) {
+        s.regions[0].kind = RegionKind::Rigid;
+        s.regions[0].material = "bone";
+    } else if (variant == 2) {
+        RegionDesc core;
+        core.name = "core";
+        core.kind = RegionKind::Rigid;
+        core.material = "bone";
+        core.select.type = RegionSelect::Type::Box;
+        core.select.box = {{0.25, -1, -1}, {0.55, 1, 1}};
+        s.regions.insert(s.regions.begin(), core);
+    }
+    return s;
+}
+
+Eigen::Vector3d com(const Model& m, const std::vector<Eigen::Vector3d>& x) {
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    double M = 0;
+    for (const auto& R : m.regions)
+        for (int i = 0; i < R.local_nodes(); ++i) c += R.node_mass[i] * x[R.nodes[i]], M += R.node_mass[i];
+    return c / M;
+}
+}  // namespace
+
+TEST_CASE("free fall from any orientation: the centre of mass accelerates at g, the shape does not change") {
+    const auto mesh = hmtest::box_mesh(4, 2, 2, 0.8, 0.3, 0.2);
+    auto g = hmtest::rng();
+    std::normal_distribution<double> n(0, 1);
+    const Eigen::Vector3d gravity(0, -9.81, 0);
+    for (int variant : {0, 1, 2}) {
+        const auto model = share(bake(mesh, nullptr, free_scene(variant)));
+        REQUIRE(model->floating);
+        for (double deg : {0.0, 45.0, 90.0, 180.0, 270.0}) {
+            for (int axis_trial = 0; axis_trial < 3; ++axis_trial) {
+                Eigen::Vector3d axis = axis_trial == 0 ? Eigen::Vector3d::UnitZ() : Eigen::Vector3d(n(g), n(g), n(g)).normalized();
+                WorldDesc wd;
+                wd.gravity = gravity;
+                World world(wd);
+                BodyDesc bd;
+                bd.transform.linear() = Eigen::AngleAxisd(deg * M_PI / 180, axis).toRotationMatrix();
+                bd.transform.translation() = Eigen::Vector3d(1, 2, 3);
+                auto body = world.create_body(model, bd);
+                REQUIRE(body.is_ok());
+                const double h = 0.01;
+                std::vector<Eigen::Vector3d> x, x0;
+                world.node_positions(*body, x0);
+                std::vector<Eigen::Vector3d> c;
+                c.push_back(com(*model, x0));
+                double max_elastic = 0, worst_acc = 0, worst_shape = 0;
+                for (int step = 0; step < 100; ++step) {
+                    REQUIRE(world.step(h).is_ok());
+                    world.node_positions(*body, x);
+                    c.push_back(com(*model, x));
+                    max_elastic = std::max(max_elastic, world.stats(*body)->elastic_energy);
+                    // shape: pairwise distance to node 0 unchanged
+                    for (size_t i = 1; i < x.size(); i += 7)
+                        worst_shape = std::max(worst_shape, std::abs((x[i] - x[0]).norm() - (x0[i] - x0[0]).norm()));
+                }
+                for (size_t k = 1; k + 1 < c.size(); ++k) {
+                    const Eigen::Vector3d acc = (c[k + 1] - 2 * c[k] + c[k - 1]) / (h * h);
+                    worst_acc = std::max(worst_acc, (acc - gravity).norm() / gravity.norm());
+                }
+                CHECK(worst_acc < 1e-9);
+                CHECK(max_elastic < 1e-20);
+                CHECK(worst_shape < 1e-12);
+                auto f = world.frame(*body);
+                CHECK(f->floating);
+                CHECK((f->velocity - 100 * h * gravity).norm() < 1e-10);
+            }
+        }
+    }
+}
+
+TEST_CASE("torque-free spin about the intermediate axis conserves angular momentum; energy stays bounded") {
+    const auto mesh = hmtest::box_mesh(5, 3, 2, 1.0, 0.6, 0.3);  // I1 < I2 < I3: asymmetric
+    for (int variant : {1, 0}) {
+        auto scene = free_scene(variant);
+        scene.materials["m"].E = 5e7;  // stiff enough that the spin barely deforms it
+        const auto model = share(bake(mesh, nullptr, scene));
+        WorldDesc wd;
+        wd.gravity.setZero();
+        World world(wd);
+        BodyDesc bd;
+        bd.alpha = variant == 0 ? 1.0 : 0.0;
+        // spin mostly about the intermediate principal axis with a small perturbation: it tumbles
+        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(model->frame_inertia);
+        bd.angular_velocity = 3.0 * es.eigenvectors().col(1) + 0.01 * es.eigenvectors().col(0);
+        auto body = world.create_body(model, bd);
+        REQUIRE(body.is_ok());
+        const Eigen::Vector3d L0 = world.frame(*body)->angular_momentum;
+        const double E0 = world.stats(*body)->kinetic_energy;
+        double worstL = 0, maxE = 0, minE = 1e300;
+        bool flipped = false;
+        for (int step = 0; step < 10000; ++step) {
+            REQUIRE(world.step(1e-3).is_ok());
+            if (step % 10 == 0) {
+                auto f = world.frame(*body);
+                worstL = std::max(worstL, (f->angular_momentum - L0).norm() / L0.norm());
+                const double E = world.stats(*body)->kinetic_energy;
+                maxE = std::max(maxE, E), minE = std::min(minE, E);
+                const Eigen::Vector3d axis = f->orientation * es.eigenvectors().col(1);
+                if (axis.dot(L0) < 0) flipped = true;
+            }
+        }
+        MESSAGE("variant " << variant << ": |dL|/|L| " << worstL << ", kinetic energy range [" << minE / E0 << ", "
+                           << maxE / E0 << "] of the initial, intermediate axis flipped: " << flipped);
+        CHECK(worstL < 1e-6);
+        CHECK(maxE < 1.01 * E0);
+        CHECK(minE > 0.9 * E0);
+        if (variant == 1) CHECK(flipped);  // the intermediate-axis (Dzhanibekov) instability shows up
+    }
+}
+
+TEST_CASE("a drag pulls a free body along; pinning nodes holds it; letting go releases it") {
+    const auto mesh = hmtest::box_mesh(4, 2, 2, 0.8, 0.3, 0.2);
+    const auto model = share(bake(mesh, nullptr, free_scene(2)));
+    World world;
+    auto body = world.create_body(model);
+    const int node = static_cast<int>(mesh.nodes.size()) - 1;
+    const Eigen::Vector3d start = mesh.nodes[node];
+    auto c = world.add_position_constraint(*body, node, start);
+    REQUIRE(c.is_ok());
+    for (int step = 1; step <= 200; ++step) {
+        REQUIRE(world.set_constraint_target(*c, start + Eigen::Vector3d(step * 0.005, 0, 0)).is_ok());
+        REQUIRE(world.step(0.01).is_ok());
+    }
+    std::vector<Eigen::Vector3d> x;
+    world.node_positions(*body, x);
+    CHECK((x[node] - (start + Eigen::Vector3d(1.0, 0, 0))).norm() < 0.02);
+    const Eigen::Vector3d c1 = world.frame(*body)->position;
+    CHECK(c1.x() > 0.5 + model->frame_com.x());  // the whole body came along (despite gravity it hangs from the node)
+    REQUIRE(world.remove_constraint(*c).is_ok());
+    // pick it up by one end, then let go: it falls
+    auto pins = world.pin_nodes(*body, {{-0.01, -1, -1}, {0.01, 1, 1}});
+    REQUIRE(pins.is_ok());
+    for (int step = 0; step < 100; ++step) REQUIRE(world.step(0.01).is_ok());
+    const Eigen::Vector3d held = world.frame(*body)->position;
+    for (int step = 0; step < 10; ++step) REQUIRE(world.step(0.01).is_ok());
+    CHECK((world.frame(*body)->position - held).norm() < 0.05);
+    for (auto id : *pins) REQUIRE(world.remove_constraint(id).is_ok());
+    const double y0 = world.frame(*body)->position.y();
+    for (int step = 0; step < 50; ++step) REQUIRE(world.step(0.01).is_ok());
+    CHECK(world.frame(*body)->position.y() < y0 - 0.5 * 9.81 * 0.25 * 0.8);
+}
