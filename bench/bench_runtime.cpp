@@ -349,7 +349,7 @@ int main(int argc, char** argv) {
     std::optional<Multi> multi;
     if (!skip_multi && armadillo) {
         Multi mu;
-        if (!run_multi(armadillo, nbodies, warmup_frames, std::max(100, frames / 2), dt, mu)) return 1;
+        if (!run_multi(armadillo, nbodies, warmup_frames, frames, dt, mu)) return 1;
         multi = std::move(mu);
     }
 

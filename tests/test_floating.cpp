@@ -3,6 +3,7 @@
 
 #include <Eigen/Dense>
 
+#include "hybridmodal/reference.hpp"
 #include "test_util.hpp"
 
 using namespace hm;
@@ -160,4 +161,83 @@ TEST_CASE("a drag pulls a free body along; pinning nodes holds it; letting go re
     const double y0 = world.frame(*body)->position.y();
     for (int step = 0; step < 50; ++step) REQUIRE(world.step(0.01).is_ok());
     CHECK(world.frame(*body)->position.y() < y0 - 0.5 * 9.81 * 0.25 * 0.8);
+}
+
+namespace {
+// Best-fit rotation (Kabsch) taking rest points to current points.
+Eigen::Matrix3d fit_rotation(const std::vector<Eigen::Vector3d>& X, const std::vector<Eigen::Vector3d>& x) {
+    Eigen::Vector3d cX = Eigen::Vector3d::Zero(), cx = Eigen::Vector3d::Zero();
+    for (size_t i = 0; i < X.size(); ++i) cX += X[i], cx += x[i];
+    cX /= static_cast<double>(X.size());
+    cx /= static_cast<double>(x.size());
+    Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
+    for (size_t i = 0; i < X.size(); ++i) H += (x[i] - cx) * (X[i] - cX).transpose();
+    Eigen::JacobiSVD<Eigen::Matrix3d> svd(H, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+    D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
+    return svd.matrixU() * D * svd.matrixV().transpose();
+}
+}  // namespace
+
+TEST_CASE("a thrown, spinning hybrid body follows the full-space co-rotational reference") {
+    const auto mesh = hmtest::box_mesh(4, 3, 3, 0.4, 0.3, 0.3);
+    auto scene = hmtest::one_region_scene(1e6, 0.4, 1000, 30);
+    scene.lumped_mass = true;
+    scene.materials["bone"] = Material{1e9, 0.3, 1000};
+    RegionDesc core;
+    core.name = "core";
+    core.kind = RegionKind::Rigid;
+    core.material = "bone";
+    core.select.type = RegionSelect::Type::Box;
+    core.select.box = {{0.1, 0.1, 0.1}, {0.3, 0.2, 0.2}};
+    scene.regions.insert(scene.regions.begin(), core);
+    const auto model = share(bake(mesh, nullptr, scene));
+    REQUIRE(model->floating);
+    const Eigen::Vector3d v0(1, 3, 0), w0(0, 2, 1), g(0, -9.81, 0);
+    const double h = 0.005;
+    World world;  // default gravity (0, -9.81, 0)
+    BodyDesc bd;
+    bd.linear_velocity = v0;
+    bd.angular_velocity = w0;
+    auto body = world.create_body(model, bd);
+    REQUIRE(body.is_ok());
+    auto desc = reference::CorotationalFem::from_scene(mesh, scene, model->tet_region);
+    REQUIRE_MESSAGE(desc.is_ok(), desc.message());
+    auto ref = reference::CorotationalFem::create(mesh, *desc);
+    REQUIRE_MESSAGE(ref.is_ok(), ref.message());
+    const int n = static_cast<int>(mesh.nodes.size());
+    const Eigen::VectorXd& mass = ref->lumped_mass();
+    Eigen::Vector3d c0 = Eigen::Vector3d::Zero();
+    for (int i = 0; i < n; ++i) c0 += mass[i] * mesh.nodes[i];
+    c0 /= mass.sum();
+    Eigen::VectorXd x(3 * n), v(3 * n);
+    for (int i = 0; i < n; ++i) {
+        x.segment<3>(3 * i) = mesh.nodes[i];
+        v.segment<3>(3 * i) = v0 + w0.cross(mesh.nodes[i] - c0);
+    }
+    ref->set_state(x, v);
+    std::vector<int> core_nodes = model->regions[0].nodes;
+    std::vector<Eigen::Vector3d> Xc;
+    for (int i : core_nodes) Xc.push_back(mesh.nodes[i]);
+    double worst_com = 0, worst_angle = 0;
+    std::vector<Eigen::Vector3d> ours;
+    for (int step = 1; step <= 400; ++step) {
+        Eigen::VectorXd f(3 * n);
+        for (int i = 0; i < n; ++i) f.segment<3>(3 * i) = mass[i] * g;
+        REQUIRE(ref->step(h, f).is_ok());
+        REQUIRE(world.step(h).is_ok());
+        world.node_positions(*body, ours);
+        const auto theirs = ref->node_positions();
+        Eigen::Vector3d ca = Eigen::Vector3d::Zero(), cb = Eigen::Vector3d::Zero();
+        for (int i = 0; i < n; ++i) ca += mass[i] * ours[i], cb += mass[i] * theirs[i];
+        worst_com = std::max(worst_com, (ca - cb).norm() / mass.sum());
+        std::vector<Eigen::Vector3d> pa, pb;
+        for (int i : core_nodes) pa.push_back(ours[i]), pb.push_back(theirs[i]);
+        const Eigen::AngleAxisd d(fit_rotation(Xc, pa).transpose() * fit_rotation(Xc, pb));
+        worst_angle = std::max(worst_angle, std::abs(d.angle()) * 180 / M_PI);
+    }
+    MESSAGE("thrown hybrid over 2 s: com deviation " << 100 * worst_com / model->bbox_diagonal
+                                                     << "% of the body size, orientation " << worst_angle << " deg");
+    CHECK(worst_com < 0.01 * model->bbox_diagonal);
+    CHECK(worst_angle < 2.0);
 }

@@ -81,6 +81,21 @@ int run_simulate(const SimArgs& a) {
     bd.alpha = sim.alpha;
     bd.beta = sim.beta;
     bd.warping = sim.warping;
+    {
+        // Initial state about the centre of mass (free bodies): rotation about the com, then placed.
+        const auto& in = scene.initial;
+        const double angle = in.rotation.norm();
+        const Eigen::Matrix3d R = angle > 0 ? Eigen::AngleAxisd(angle, in.rotation / angle).toRotationMatrix()
+                                            : Eigen::Matrix3d::Identity();
+        const Eigen::Vector3d c = m.frame_com;
+        const Eigen::Vector3d target = in.position ? *in.position : c;
+        bd.transform.linear() = R;
+        bd.transform.translation() = target - R * c;
+        bd.linear_velocity = in.velocity;
+        bd.angular_velocity = in.angular_velocity;
+        if (!m.floating && (in.velocity.norm() > 0 || in.angular_velocity.norm() > 0))
+            std::cerr << "hybridmodal simulate: warning: initial velocities ignored: the body is anchored\n";
+    }
     auto body = world.create_body(shared, bd);
     if (!body) {
         std::cerr << "hybridmodal simulate: " << body.message() << "\n";
@@ -144,6 +159,11 @@ int run_simulate(const SimArgs& a) {
         auto& P = f["positions"];
         P = nlohmann::json::array();
         for (const auto& p : pos) P.push_back({p.x(), p.y(), p.z()});
+        const auto fr = world.frame(*body);
+        f["frame"] = {{"position", {fr->position.x(), fr->position.y(), fr->position.z()}},
+                      {"orientation_wxyz", {fr->orientation.w(), fr->orientation.x(), fr->orientation.y(), fr->orientation.z()}},
+                      {"velocity", {fr->velocity.x(), fr->velocity.y(), fr->velocity.z()}},
+                      {"angular_velocity", {fr->angular_velocity.x(), fr->angular_velocity.y(), fr->angular_velocity.z()}}};
         traj["frames"].push_back(std::move(f));
     };
     for (int frame = 1; frame <= a.frames; ++frame) {
@@ -201,6 +221,13 @@ int run_simulate(const SimArgs& a) {
                            {"gravity", st->potential_energy},
                            {"total", st->kinetic_energy + st->elastic_energy + st->potential_energy}};
     out["free_dofs"] = st->free_dofs;
+    const auto fr = world.frame(*body);
+    out["frame"] = {{"floating", fr->floating},
+                    {"position", {fr->position.x(), fr->position.y(), fr->position.z()}},
+                    {"orientation_wxyz", {fr->orientation.w(), fr->orientation.x(), fr->orientation.y(), fr->orientation.z()}},
+                    {"velocity", {fr->velocity.x(), fr->velocity.y(), fr->velocity.z()}},
+                    {"angular_velocity", {fr->angular_velocity.x(), fr->angular_velocity.y(), fr->angular_velocity.z()}},
+                    {"angular_momentum", {fr->angular_momentum.x(), fr->angular_momentum.y(), fr->angular_momentum.z()}}};
     std::cout << out.dump(2) << "\n";
     if (!a.out.empty()) {
         std::ofstream f(a.out);
