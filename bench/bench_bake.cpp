@@ -5,12 +5,13 @@
 //   bench_bake --mesh PATH --modes K        any mesh (TetGen .node / Gmsh .msh)
 //   bench_bake --dump-matrices DIR          also write K, M (Matrix Market) of armadillo and bar2
 //                                           (of --mesh if given) and time scipy eigsh on them
-//   options: --repeat N (3), --json OUT, --no-surface, --no-scipy, --python EXE, --script PATH
+//   options: --repeat N (3), --json OUT, --hires, --no-scipy, --python EXE, --script PATH
 //
 // Every model: one deformable region, E 1e6 Pa, nu 0.45, rho 1000, free-floating
 // (no anchors: the six rigid modes are part of the basis), consistent mass.
-// The render surface is X_hires.obj when it exists next to the mesh (embedding
-// stage), else the tet-mesh boundary.
+// The render mesh is the tet-mesh boundary; with --hires it is X_hires.obj
+// when that exists next to the mesh (armadillo, bunny, spot), which the
+// embedding stage then embeds in the tets.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -123,7 +124,7 @@ int main(int argc, char** argv) {
     std::string mesh_arg, json_out, dump_dir, python = "/usr/bin/python3";
     std::string script = std::string(HM_SCRIPTS_DIR) + "/bench_scipy_eigsh.py";
     int modes_arg = 0, repeat = 3;
-    bool use_surface = true, use_scipy = true;
+    bool use_surface = false, use_scipy = true;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
         auto next = [&]() -> std::string {
@@ -138,6 +139,7 @@ int main(int argc, char** argv) {
         else if (a == "--json") json_out = next();
         else if (a == "--dump-matrices") dump_dir = next();
         else if (a == "--repeat") repeat = std::max(1, std::atoi(next().c_str()));
+        else if (a == "--hires") use_surface = true;
         else if (a == "--no-surface") use_surface = false;
         else if (a == "--no-scipy") use_scipy = false;
         else if (a == "--python") python = next();
@@ -145,7 +147,7 @@ int main(int argc, char** argv) {
         else if (a == "--help" || a == "-h") {
             std::cout << "usage: bench_bake [--mesh PATH --modes K] [--repeat N] [--json OUT]\n"
                          "                  [--dump-matrices DIR [--no-scipy] [--python EXE] [--script PATH]]\n"
-                         "                  [--no-surface]\n";
+                         "                  [--hires]\n";
             return 0;
         } else {
             std::cerr << "bench_bake: unknown option " << a << "\n";

@@ -5,13 +5,14 @@
 //
 //   bench_runtime                        the paper's models + hybrid bar2 + 16 armadillos
 //   bench_runtime --mesh PATH --modes K  one mesh
-//   options: --frames N (600), --warmup-seconds S (1), --json OUT, --no-surface,
+//   options: --frames N (600), --warmup-seconds S (1), --json OUT, --hires,
 //            --bodies N (16), --skip-multi, --skip-hybrid
 //
 // Every model: one deformable region, E 1e6 Pa, nu 0.45, rho 1000, anchored at
 // one end (nodes in the lowest 5% of the bounding box along its longest axis),
-// gravity (0, -9.81, 0), backward Euler, dt 1/60. The render mesh is X_hires.obj
-// when it exists next to the mesh, else the tet-mesh boundary.
+// gravity (0, -9.81, 0), backward Euler, dt 1/60. The render mesh is the
+// tet-mesh boundary; with --hires it is X_hires.obj when that exists next to
+// the mesh (armadillo, bunny, spot), embedded in the tets.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -23,6 +24,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include <time.h>
@@ -283,7 +285,7 @@ int main(int argc, char** argv) {
     std::string mesh_arg, json_out;
     int modes_arg = 0, frames = 600, nbodies = 16;
     double warmup_s = 1.0;
-    bool use_surface = true, skip_multi = false, skip_hybrid = false;
+    bool use_surface = false, skip_multi = false, skip_hybrid = false;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
         auto next = [&]() -> std::string {
@@ -299,12 +301,13 @@ int main(int argc, char** argv) {
         else if (a == "--warmup-seconds") warmup_s = std::max(0.0, std::atof(next().c_str()));
         else if (a == "--bodies") nbodies = std::max(1, std::atoi(next().c_str()));
         else if (a == "--json") json_out = next();
+        else if (a == "--hires") use_surface = true;
         else if (a == "--no-surface") use_surface = false;
         else if (a == "--skip-multi") skip_multi = true;
         else if (a == "--skip-hybrid") skip_hybrid = true;
         else if (a == "--help" || a == "-h") {
             std::cout << "usage: bench_runtime [--mesh PATH --modes K] [--frames N] [--warmup-seconds S]\n"
-                         "                     [--bodies N] [--skip-multi] [--skip-hybrid] [--no-surface] [--json OUT]\n";
+                         "                     [--bodies N] [--skip-multi] [--skip-hybrid] [--hires] [--json OUT]\n";
             return 0;
         } else {
             std::cerr << "bench_runtime: unknown option " << a << "\n";
@@ -321,7 +324,14 @@ int main(int argc, char** argv) {
             std::cerr << "bench_runtime: --mesh needs --modes K\n";
             return 2;
         }
-        cases.push_back({fs::path(mesh_arg).stem().string(), mesh_arg, modes_arg, 0.0, false});
+        // The paper's CPU FPS when the mesh is one of its models with its mode count.
+        const std::string stem = fs::path(mesh_arg).stem().string();
+        const std::vector<std::tuple<std::string, int, double>> paper{
+            {"bar1", 100, 269.1}, {"bar2", 200, 31.9}, {"gargoyle", 50, 20.3}, {"armadillo", 100, 14.3}, {"dragon", 50, 10.3}};
+        double pf = 0;
+        for (const auto& [n, k, f] : paper)
+            if (n == stem && k == modes_arg) pf = f;
+        cases.push_back({stem, mesh_arg, modes_arg, pf, false});
         skip_multi = true;
         skip_hybrid = true;
     } else {

@@ -80,9 +80,17 @@ struct BodyStats {
     double constraint_residual = 0;   ///< |G v - rhs| of manipulation constraints after the solve
     double boundary_deviation = 0;    ///< max |x_a - x_b| over all interface node copies [m]
     double rigid_distortion = 0;      ///< max relative change of pairwise node distances in rigid regions
+    double max_modal_rotation = 0;    ///< max |w| = |Psi_i q| over deformable nodes [rad]
+    /// Modal warping is a linearisation of the rotation field: past about pi/2 of
+    /// rotation *relative to the frame or the anchor* (large twists) the warped shape
+    /// degrades. true when max_modal_rotation > kLargeTwist (docs/STABILITY.md).
+    bool large_twist = false;
     int active_constraints = 0;
     int free_dofs = 0;                ///< reduced DOFs left after all hard constraints
 };
+
+/// Threshold of BodyStats::large_twist [rad].
+inline constexpr double kLargeTwist = 1.5707963267948966;
 
 class World {
 public:

@@ -52,7 +52,7 @@ std::vector<Embedded> embed_points(const std::vector<Eigen::Vector3d>& nodes,
     const double h = std::max(diag / (2.0 * target), 1e-300);
     Eigen::Vector3i dims = (((hi - lo) / h).array().floor().cast<int>() + 1).matrix();
     dims = dims.cwiseMax(1);
-    auto cell = [&](const Eigen::Vector3d& p) {
+    auto cell = [&](const Eigen::Vector3d& p) -> Eigen::Vector3i {  // explicit type: no dangling expression
         Eigen::Vector3i c = ((p - lo) / h).array().floor().cast<int>().matrix();
         return c.cwiseMax(0).cwiseMin(dims - Eigen::Vector3i::Ones());
     };

@@ -145,7 +145,8 @@ int run_simulate(const SimArgs& a) {
     }
     if (!a.obj_dir.empty()) std::filesystem::create_directories(a.obj_dir);
     std::vector<double> step_ms, frame_ms;
-    double max_dev = 0, max_distortion = 0, max_residual = 0;
+    double max_dev = 0, max_distortion = 0, max_residual = 0, max_twist = 0;
+    int warned_twist = 0;
     nlohmann::json traj;
     traj["nodes"] = m.rest_positions.size();
     traj["frames"] = nlohmann::json::array();
@@ -190,6 +191,10 @@ int run_simulate(const SimArgs& a) {
         max_dev = std::max(max_dev, s->boundary_deviation);
         max_distortion = std::max(max_distortion, s->rigid_distortion);
         max_residual = std::max(max_residual, s->constraint_residual);
+        max_twist = std::max(max_twist, s->max_modal_rotation);
+        if (s->large_twist && !warned_twist++)
+            std::cerr << "hybridmodal simulate: warning: frame " << frame << ": modal rotation " << s->max_modal_rotation
+                      << " rad exceeds pi/2; modal warping is inaccurate for twists this large\n";
         if (!a.out.empty() && ((a.every > 0 && frame % a.every == 0) || frame == a.frames)) record(frame, t1);
         if (!a.obj_dir.empty()) {
             char name[64];
@@ -221,6 +226,7 @@ int run_simulate(const SimArgs& a) {
                            {"gravity", st->potential_energy},
                            {"total", st->kinetic_energy + st->elastic_energy + st->potential_energy}};
     out["free_dofs"] = st->free_dofs;
+    out["max_modal_rotation"] = max_twist;
     const auto fr = world.frame(*body);
     out["frame"] = {{"floating", fr->floating},
                     {"position", {fr->position.x(), fr->position.y(), fr->position.z()}},

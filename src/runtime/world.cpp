@@ -427,6 +427,12 @@ Result<BodyStats> World::stats(BodyId id) const {
                 if (d0 > 0) s.rigid_distortion = std::max(s.rigid_distortion, std::abs(d1 - d0) / d0);
             }
     }
+    for (const auto& R : m.regions) {
+        if (R.kind != RegionKind::Deformable || R.modes() == 0) continue;
+        const Eigen::VectorXd w = R.psi * b->q.segment(R.offset, R.modes());
+        for (int i = 0; i < R.local_nodes(); ++i) s.max_modal_rotation = std::max(s.max_modal_rotation, w.segment<3>(3 * i).norm());
+    }
+    s.large_twist = s.max_modal_rotation > kLargeTwist;
     s.constraint_residual = b->last_residual;
     s.active_constraints = static_cast<int>(b->constraints.size());
     s.free_dofs = b->last_free_dofs ? b->last_free_dofs : m.free_dofs();

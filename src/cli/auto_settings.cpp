@@ -1,0 +1,248 @@
+// Automatic choice of reduced settings (see auto_settings.hpp).
+#include "cli/auto_settings.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <set>
+#include <sstream>
+
+namespace hm::cli {
+
+std::vector<ModeResolution> mode_resolution(const Model& m, double dt) {
+    std::vector<ModeResolution> out;
+    for (const auto& R : m.regions) {
+        if (R.kind != RegionKind::Deformable) continue;
+        ModeResolution r;
+        r.region = R.name;
+        r.modes = R.modes();
+        r.cutoff_hz = 2.0 / (2 * M_PI * dt);
+        for (int i = 0; i < R.modes(); ++i) {
+            const double wdt = std::sqrt(std::max(0.0, R.eigenvalues[i])) * dt;
+            if (wdt <= 2.0) ++r.resolved;
+            r.omega_dt_last = wdt;
+        }
+        out.push_back(r);
+    }
+    return out;
+}
+
+namespace {
+
+int wasted(const Model& m, double dt) {
+    int n = 0;
+    for (const auto& r : mode_resolution(m, dt)) n += r.modes - r.resolved;
+    return n;
+}
+
+const char* path_name(EmbeddingPath p) { return p == EmbeddingPath::Direct ? "direct" : "through_nodes"; }
+
+}  // namespace
+
+Result<AutoChoice> choose_settings(const SceneCase& c, const AutoBudget& budget, const AutoOptions& o) {
+    const bool by_error = budget.error > 0;
+    if (by_error == (budget.frame_ms > 0))
+        return Result<AutoChoice>::failure("auto settings: give exactly one of an error budget or a frame budget");
+    auto log = [&](const std::string& s) {
+        if (o.log) o.log(s);
+    };
+    Evaluator ev(c, o.frames, o.timing_reps);
+    ev.set_log(o.log);
+    if (auto st = ev.init(); !st) return st;
+    const Model& base = ev.base();
+    const double dt = c.scene.simulation.dt;
+
+    AutoChoice ch;
+    ch.mode = by_error ? "error" : "frame";
+    ch.budget = by_error ? budget.error : budget.frame_ms;
+    int max_free = 0, min_modes = 1;
+    for (int r = 0; r < static_cast<int>(base.regions.size()); ++r)
+        if (base.regions[r].kind == RegionKind::Deformable) {
+            max_free = std::max(max_free, region_free_dofs(base, r));
+            min_modes = std::max(min_modes, base.regions[r].rigid_modes + 1);
+        }
+    if (max_free == 0) return Result<AutoChoice>::failure("auto settings: the scene has no deformable region");
+    std::set<int> ks;
+    for (int k : o.sweep) ks.insert(std::clamp(k, min_modes, max_free));
+
+    std::map<int, Measured> by_k;  // ThroughNodes, scene cap
+    auto point = [&](const std::string& what, const Measured& m, int k) {
+        AutoPoint p;
+        p.what = what;
+        p.modes = k;
+        p.cap = m.knobs.constrained_cap;
+        p.path = m.knobs.path;
+        p.rms = m.cmp.rms_mean;
+        p.max_node = m.cmp.max_node;
+        p.boundary = m.run.max_boundary_deviation;
+        p.ms = m.ms_per_frame;
+        p.free_dofs = m.free_dofs;
+        p.ok = m.ok;
+        ch.points.push_back(p);
+        std::ostringstream s;
+        s << what << ": modes " << k << " cap " << p.cap << " path " << path_name(p.path) << ": RMS " << p.rms << ", "
+          << p.ms << " ms/frame" << (m.ok ? "" : " (failed: " + m.error + ")");
+        log(s.str());
+    };
+    auto measure_k = [&](int k, const std::string& what) -> const Measured& {
+        auto it = by_k.find(k);
+        if (it != by_k.end()) return it->second;
+        Knobs kn;
+        kn.modes = k;
+        Measured m = ev.measure(kn, false);
+        point(what, m, k);
+        return by_k.emplace(k, std::move(m)).first->second;
+    };
+    auto meets = [&](const Measured& m) {
+        if (!m.ok) return false;
+        return by_error ? m.cmp.rms_mean <= budget.error : m.ms_per_frame <= budget.frame_ms;
+    };
+    for (int k : ks) measure_k(k, "sweep");
+    const std::vector<int> sorted(ks.begin(), ks.end());
+    ch.resolution = mode_resolution(*by_k.at(sorted.back()).model, dt);
+
+    int chosen = sorted.front();
+    if (by_error) {
+        int first = -1;
+        for (size_t i = 0; i < sorted.size(); ++i)
+            if (meets(by_k.at(sorted[i]))) {
+                first = static_cast<int>(i);
+                break;
+            }
+        if (first < 0) {
+            double best = 1e300;
+            for (int k : sorted)
+                if (by_k.at(k).ok && by_k.at(k).cmp.rms_mean < best) best = by_k.at(k).cmp.rms_mean, chosen = k;
+            std::ostringstream s;
+            s << "error budget " << budget.error << " not reachable by modes alone: the best measured is " << best << " at "
+              << chosen << " modes (the warping approximation, the integrator or the reference's model set a floor)";
+            ch.notes.push_back(s.str());
+        } else {
+            int hi = sorted[first], lo = first > 0 ? sorted[first - 1] : min_modes - 1;
+            for (int it = 0; it < o.max_bisection && hi - lo > 1; ++it) {
+                const int mid = (lo + hi) / 2;
+                if (meets(measure_k(mid, "bisect"))) hi = mid;
+                else lo = mid;
+            }
+            chosen = hi;
+        }
+    } else {
+        int last = -1;
+        for (size_t i = 0; i < sorted.size(); ++i)
+            if (meets(by_k.at(sorted[i]))) last = static_cast<int>(i);
+        if (last < 0) {
+            chosen = sorted.front();
+            ch.notes.push_back("frame budget " + std::to_string(budget.frame_ms) + " ms not met even with " +
+                               std::to_string(chosen) + " modes");
+        } else {
+            int lo = sorted[last];
+            if (last + 1 < static_cast<int>(sorted.size())) {
+                int hi = sorted[last + 1];
+                for (int it = 0; it < o.max_bisection && hi - lo > 1; ++it) {
+                    const int mid = (lo + hi) / 2;
+                    if (meets(measure_k(mid, "bisect"))) lo = mid;
+                    else hi = mid;
+                }
+            }
+            // The lowest error among the settings that fit the budget (error is not always monotone in k).
+            chosen = lo;
+            double best = by_k.at(lo).cmp.rms_mean;
+            for (const auto& [k, m] : by_k)
+                if (k <= lo && meets(m) && m.cmp.rms_mean < best) best = m.cmp.rms_mean, chosen = k;
+        }
+    }
+    Measured cur = by_k.at(chosen);
+    ch.budget_met = meets(cur);
+
+    // Render path: the faster unless it breaks the budget.
+    if (o.tune_path) {
+        Knobs kn = cur.knobs;
+        kn.path = EmbeddingPath::Direct;
+        Measured d = ev.measure(kn, true);
+        point("path", d, chosen);
+        Knobs kt = cur.knobs;
+        kt.path = EmbeddingPath::ThroughNodes;
+        Measured t = ev.measure(kt, true);  // with render error, for the comparison
+        bool direct_ok = d.ok && d.ms_per_frame < t.ms_per_frame;
+        if (by_error && d.cmp.render_rms_mean > budget.error) direct_ok = false;
+        if (!by_error && d.ms_per_frame > budget.frame_ms) direct_ok = false;
+        if (direct_ok) cur = d;
+        std::ostringstream s;
+        s << "render path: direct " << d.ms_per_frame << " ms (render RMS " << d.cmp.render_rms_mean << "), through_nodes "
+          << t.ms_per_frame << " ms (render RMS " << t.cmp.render_rms_mean << "): " << (direct_ok ? "direct" : "through_nodes");
+        ch.notes.push_back(s.str());
+    }
+    // Constrained-node cap.
+    if (o.tune_cap && !base.interfaces.empty()) {
+        const int kmin_free = std::max(6, chosen / 4);
+        auto score = [](const Measured& m) { return std::max(m.cmp.rms_mean, m.run.max_boundary_deviation); };
+        Measured best = cur;
+        for (int cap : {1, 2, 4, 8, -1}) {
+            Knobs kn = cur.knobs;
+            kn.constrained_cap = cap;
+            Measured m = ev.measure(kn, false);
+            point("cap", m, chosen);
+            if (!m.ok || m.free_dofs < kmin_free) continue;
+            if (ch.budget_met && !meets(m)) continue;
+            if (score(m) < score(best)) best = m;
+        }
+        if (best.knobs.constrained_cap != cur.knobs.constrained_cap) {
+            std::ostringstream s;
+            s << "constrained-node cap " << best.knobs.constrained_cap << ": max(RMS, boundary deviation) " << score(best)
+              << " against " << score(cur) << " with the scene's setting";
+            ch.notes.push_back(s.str());
+        }
+        cur = best;
+    }
+    ch.modes = chosen;
+    ch.constrained_cap = cur.knobs.constrained_cap;
+    ch.path = cur.knobs.path;
+    ch.rms = cur.cmp.rms_mean;
+    ch.max_node = cur.cmp.max_node;
+    ch.boundary = cur.run.max_boundary_deviation;
+    ch.ms = cur.ms_per_frame;
+    ch.free_dofs = cur.free_dofs;
+    ch.knobs = cur.knobs;
+    ch.model = cur.model;
+    ch.budget_met = meets(cur);
+    ch.wasted_modes = wasted(*cur.model, dt);
+    if (ch.wasted_modes > 0) {
+        std::ostringstream s;
+        s << ch.wasted_modes << " of the chosen modes have omega dt > 2 at dt " << dt
+          << " s: the time step cannot show them (kept for their static contribution, which the budget needed)";
+        ch.notes.push_back(s.str());
+    }
+    if (ev.has_orient())
+        ch.notes.push_back("the scene's orient actions are skipped in the error measurement (the reference cannot apply them)");
+    return ch;
+}
+
+nlohmann::json to_json(const AutoChoice& c) {
+    nlohmann::json j;
+    j["budget"] = {{"kind", c.mode}, {"value", c.budget}, {"met", c.budget_met}};
+    j["choice"] = {{"modes", c.modes},
+                   {"max_constrained_nodes", c.constrained_cap == -2 ? nlohmann::json("scene") : nlohmann::json(c.constrained_cap)},
+                   {"render_path", path_name(c.path)},
+                   {"reconstruct", c.path == EmbeddingPath::Direct ? "render vertices only (EmbeddingPath::Direct)"
+                                                                   : "tet nodes, then the embedding (EmbeddingPath::ThroughNodes)"},
+                   {"free_dofs", c.free_dofs},
+                   {"wasted_modes", c.wasted_modes}};
+    j["measured"] = {{"rms_mean", c.rms}, {"max_node_error", c.max_node}, {"boundary_deviation", c.boundary}, {"ms_per_frame", c.ms}};
+    j["resolution"] = nlohmann::json::array();
+    for (const auto& r : c.resolution)
+        j["resolution"].push_back({{"region", r.region},
+                                   {"modes_probed", r.modes},
+                                   {"resolved_modes", r.resolved},
+                                   {"omega_dt_of_last", r.omega_dt_last},
+                                   {"cutoff_hz", r.cutoff_hz},
+                                   {"criterion", "omega * dt <= 2"}});
+    j["points"] = nlohmann::json::array();
+    for (const auto& p : c.points)
+        j["points"].push_back({{"what", p.what}, {"modes", p.modes}, {"cap", p.cap}, {"path", path_name(p.path)},
+                               {"rms_mean", p.rms}, {"max_node_error", p.max_node}, {"boundary_deviation", p.boundary},
+                               {"ms_per_frame", p.ms}, {"free_dofs", p.free_dofs}, {"ok", p.ok}});
+    j["notes"] = c.notes;
+    return j;
+}
+
+}  // namespace hm::cli

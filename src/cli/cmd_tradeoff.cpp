@@ -1,0 +1,314 @@
+// `hybridmodal tradeoff SCENE.json [--frames N] [--json OUT] [--png-dir DIR]`:
+// sweeps one knob at a time from the scene's settings (modes, dt, constrained
+// interface nodes, integrator, mass, render path, warping), runs the scene's
+// actions for each, and compares with the full-space co-rotational reference
+// at the same dt (scene_runner.hpp says how the reference sees drags/orients).
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+
+#include "cli/commands.hpp"
+#include "cli/plot_png.hpp"
+#include "cli/scene_runner.hpp"
+#include "cli/trade_commands.hpp"
+
+namespace hm::cli {
+namespace {
+
+struct TradeArgs {
+    std::string scene, json, png_dir;
+    int frames = 120;
+    int reps = 3;
+    std::vector<int> modes{5, 10, 20, 40, 80};
+    bool quiet = false;
+};
+
+struct Row {
+    std::string knob, value;
+    Measured m;
+};
+
+std::string fmt(double v, int prec = 3) {
+    std::ostringstream s;
+    s << std::setprecision(prec) << v;
+    return s.str();
+}
+
+nlohmann::json row_json(const Row& r) {
+    const Measured& m = r.m;
+    nlohmann::json j;
+    j["knob"] = r.knob;
+    j["value"] = r.value;
+    j["ok"] = m.ok;
+    if (!m.error.empty()) j["error"] = m.error;
+    j["modes"] = m.modes;
+    j["deformable_modes"] = m.deformable_modes;
+    j["free_dofs"] = m.free_dofs;
+    j["dt"] = m.run.dt;
+    j["steps"] = m.run.steps;
+    j["ms_per_step"] = m.ms_per_step;
+    j["ms_per_frame"] = m.ms_per_frame;
+    j["step_ms"] = m.step_ms;
+    j["reconstruct_ms"] = m.recon_ms;
+    j["rms_mean"] = m.cmp.rms_mean;
+    j["rms_max"] = m.cmp.rms_max;
+    j["max_node_error"] = m.cmp.max_node;
+    j["tip_error"] = m.cmp.tip_max;
+    j["render_rms_mean"] = m.cmp.render_rms_mean;
+    j["boundary_deviation"] = m.run.max_boundary_deviation;
+    j["volume_change"] = m.run.max_abs_volume_change;
+    j["reference_volume_change"] = m.cmp.ref_max_abs_volume_change;
+    j["rms_vs_finest_reference"] = m.rms_vs_fine;
+    j["constraint_residual"] = m.run.max_constraint_residual;
+    return j;
+}
+
+const uint32_t kColors[] = {0x1f77b4, 0xd62728, 0x2ca02c, 0x9467bd, 0xff7f0e, 0x8c564b, 0xe377c2, 0x17becf};
+
+int run_tradeoff(const TradeArgs& a) {
+    auto log = [&](const std::string& s) {
+        if (!a.quiet) std::cerr << "[tradeoff] " << s << "\n";
+    };
+    auto cs = SceneCase::load(a.scene);
+    if (!cs) {
+        std::cerr << "hybridmodal tradeoff: " << cs.message() << "\n";
+        return 1;
+    }
+    if (a.frames <= 0) {
+        std::cerr << "hybridmodal tradeoff: --frames must be positive\n";
+        return 1;
+    }
+    const SceneCase& C = *cs;
+    Evaluator ev(C, a.frames, a.reps);
+    ev.set_log(log);
+    if (auto st = ev.init(); !st) {
+        std::cerr << "hybridmodal tradeoff: " << st.message() << "\n";
+        return 1;
+    }
+    const Model& base = ev.base();
+    const SceneDesc& S = C.scene;
+    ev.set_fine_scale(0.25);
+
+    std::vector<Row> rows;
+    auto add = [&](const std::string& knob, const std::string& value, const Knobs& k) {
+        log(knob + " = " + value + " ...");
+        Row r{knob, value, ev.measure(k)};
+        if (!r.m.error.empty()) log("  " + r.m.error);
+        rows.push_back(std::move(r));
+    };
+    add("baseline", "scene", Knobs{});
+    // modes, clipped to the DOFs of the largest deformable region
+    int max_free = 0;
+    for (int r = 0; r < static_cast<int>(base.regions.size()); ++r)
+        if (base.regions[r].kind == RegionKind::Deformable) max_free = std::max(max_free, region_free_dofs(base, r));
+    std::set<int> seen;
+    for (int k : a.modes) {
+        const int kk = std::min(k, max_free);
+        if (kk <= 0 || !seen.insert(kk).second) continue;
+        Knobs kn;
+        kn.modes = kk;
+        add("modes", std::to_string(kk), kn);
+    }
+    for (double s : {0.25, 0.5, 1.0, 2.0}) {
+        Knobs kn;
+        kn.dt_scale = s;
+        add("dt", "x" + fmt(s) + " (" + fmt(S.simulation.dt * s) + " s)", kn);
+    }
+    if (!base.interfaces.empty())
+        for (int cap : {1, 2, 4, 8}) {
+            Knobs kn;
+            kn.constrained_cap = cap;
+            add("constrained_nodes", std::to_string(cap), kn);
+        }
+    for (Integrator in : {Integrator::BackwardEuler, Integrator::Newmark}) {
+        Knobs kn;
+        kn.integrator = in;
+        add("integrator", integrator_name(in), kn);
+    }
+    for (bool l : {false, true}) {
+        Knobs kn;
+        kn.lumped = l;
+        add("mass", l ? "lumped" : "consistent", kn);
+    }
+    for (EmbeddingPath p : {EmbeddingPath::ThroughNodes, EmbeddingPath::Direct}) {
+        Knobs kn;
+        kn.path = p;
+        add("render_path", p == EmbeddingPath::Direct ? "direct" : "through_nodes", kn);
+    }
+    for (bool w : {true, false}) {
+        Knobs kn;
+        kn.warping = w;
+        add("warping", w ? "on" : "off", kn);
+    }
+
+    // ---- table ----
+    auto ref1 = ev.reference(1.0);
+    std::vector<std::string> notes;
+    {
+        int drags = 0, orients = 0;
+        for (const auto& act : S.actions) drags += act.type == ActionDesc::Type::Drag, orients += act.type == ActionDesc::Type::Orient;
+        if (drags)
+            notes.push_back(std::to_string(drags) +
+                            " drag action(s): in the reference the dragged node is held on its target by a point force "
+                            "solved each step from the reference's compliance (2 reference solves per step)");
+        if (orients)
+            notes.push_back(std::to_string(orients) +
+                            " orient action(s): NOT applied in the reference; errors compare a reduced run with the orient "
+                            "actions skipped too (timing, boundary deviation and volume come from the full scene)");
+        notes.push_back("errors are fractions of the rest bbox diagonal (" + fmt(base.bbox_diagonal, 4) +
+                        " m); RMS over nodes per step, mean/max over the run; reference = CorotationalFem at the same dt, "
+                        "consistent with the scene's mass setting and backward Euler");
+        notes.push_back("ms/frame = median (World::step + render-mesh reconstruction with normals, CPU backend, 1 thread) "
+                        "per scene time step (dt " + fmt(S.simulation.dt) + " s), best of " + std::to_string(a.reps) +
+                        " runs; ms/step is per solver step");
+    }
+    std::cout << "# tradeoff " << a.scene << ": " << base.rest_positions.size() << " nodes, " << base.tets.size()
+              << " tets, " << a.frames << " frames of " << S.simulation.dt << " s";
+    if (ref1) std::cout << "; reference " << fmt((*ref1)->median_step_ms) << " ms/step";
+    std::cout << "\n";
+    for (const auto& n : notes) std::cout << "# " << n << "\n";
+    std::cout << "\n| knob | value | modes | free DOFs | ms/frame | ms/step (solve + recon) | RMS mean | RMS max | worst node | tip | "
+                 "boundary dev | max dV/V | render RMS | RMS vs dt/4 ref |\n";
+    std::cout << "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+    for (const auto& r : rows) {
+        const Measured& m = r.m;
+        std::cout << "| " << r.knob << " | " << r.value << " | " << m.modes << " | " << m.free_dofs << " | "
+                  << fmt(m.ms_per_frame) << " | " << fmt(m.ms_per_step) << " (" << fmt(m.step_ms) << " + " << fmt(m.recon_ms)
+                  << ") | " << fmt(m.cmp.rms_mean) << " | " << fmt(m.cmp.rms_max) << " | " << fmt(m.cmp.max_node) << " | "
+                  << fmt(m.cmp.tip_max) << " | " << fmt(m.run.max_boundary_deviation) << " | "
+                  << fmt(m.run.max_abs_volume_change) << " | "
+                  << (m.cmp.render_rms_mean >= 0 ? fmt(m.cmp.render_rms_mean) : std::string("-")) << " | "
+                  << (m.rms_vs_fine >= 0 ? fmt(m.rms_vs_fine) : std::string("-")) << " |"
+                  << (m.ok ? "" : " FAILED: " + m.error) << "\n";
+    }
+
+    // ---- JSON ----
+    if (!a.json.empty()) {
+        nlohmann::json j;
+        j["scene"] = a.scene;
+        j["frames"] = a.frames;
+        j["dt"] = S.simulation.dt;
+        j["nodes"] = base.rest_positions.size();
+        j["tets"] = base.tets.size();
+        j["bbox_diagonal"] = base.bbox_diagonal;
+        j["notes"] = notes;
+        if (ref1) j["reference_ms_per_step"] = (*ref1)->median_step_ms;
+        j["rows"] = nlohmann::json::array();
+        for (const auto& r : rows) j["rows"].push_back(row_json(r));
+        std::ofstream f(a.json);
+        if (!f) {
+            std::cerr << "hybridmodal tradeoff: cannot write " << a.json << "\n";
+            return 1;
+        }
+        f << j.dump(2) << "\n";
+    }
+
+    // ---- plots ----
+    if (!a.png_dir.empty()) {
+        std::filesystem::create_directories(a.png_dir);
+        const std::string stem = (std::filesystem::path(a.png_dir) / ("tradeoff_" + C.name)).string();
+        plot::Plot p;
+        p.title = "tradeoff: " + C.name;
+        p.xlabel = "ms per frame (step + reconstruction)";
+        p.ylabel = "RMS node error / bbox diagonal";
+        p.logx = p.logy = true;
+        p.notes.push_back(std::to_string(base.rest_positions.size()) + " nodes, " + std::to_string(base.tets.size()) +
+                          " tets, " + std::to_string(a.frames) + " frames, vs co-rotational FEM at the same dt");
+        std::vector<std::string> knobs;
+        for (const auto& r : rows)
+            if (std::find(knobs.begin(), knobs.end(), r.knob) == knobs.end()) knobs.push_back(r.knob);
+        std::vector<double> ax, ay;
+        std::vector<std::string> al;
+        for (size_t ki = 0; ki < knobs.size(); ++ki) {
+            plot::Series s;
+            s.label = knobs[ki];
+            s.rgb = kColors[ki % 8];
+            s.marker = static_cast<int>(ki % 3);
+            for (const auto& r : rows)
+                if (r.knob == knobs[ki] && r.m.ok && r.m.cmp.rms_mean > 0) {
+                    s.x.push_back(r.m.ms_per_frame);
+                    s.y.push_back(r.m.cmp.rms_mean);
+                    ax.push_back(r.m.ms_per_frame);
+                    ay.push_back(r.m.cmp.rms_mean);
+                    std::string v = r.value.substr(0, r.value.find(' '));
+                    al.push_back(r.knob == "baseline" ? "SCENE" : (r.knob.substr(0, 4) + " " + v));
+                }
+            p.series.push_back(std::move(s));
+        }
+        const auto front = plot::pareto_front(ax, ay);
+        plot::Series pf;
+        pf.label = "pareto front";
+        pf.rgb = 0x000000;
+        pf.line = true;
+        pf.points = true;
+        pf.marker = 3;
+        pf.size = 6;
+        for (size_t i : front) {
+            pf.x.push_back(ax[i]);
+            pf.y.push_back(ay[i]);
+            pf.point_labels.push_back(al[i]);
+        }
+        p.series.push_back(std::move(pf));
+        if (auto st = plot::write_png(p, stem + "_pareto.png"); !st) {
+            std::cerr << "hybridmodal tradeoff: " << st.message() << "\n";
+            return 1;
+        }
+        plot::Plot q;
+        q.title = "error vs modes: " + C.name;
+        q.xlabel = "modes kept (deformable)";
+        q.ylabel = "error / bbox diagonal";
+        q.logx = q.logy = true;
+        plot::Series rm, mx, tip, msr;
+        rm.label = "RMS mean";
+        rm.line = true;
+        rm.rgb = kColors[0];
+        mx.label = "worst node";
+        mx.line = true;
+        mx.rgb = kColors[1];
+        mx.marker = 1;
+        tip.label = "tip";
+        tip.line = true;
+        tip.rgb = kColors[2];
+        tip.marker = 2;
+        for (const auto& r : rows)
+            if (r.knob == "modes" && r.m.ok) {
+                rm.x.push_back(r.m.deformable_modes), rm.y.push_back(r.m.cmp.rms_mean);
+                mx.x.push_back(r.m.deformable_modes), mx.y.push_back(r.m.cmp.max_node);
+                tip.x.push_back(r.m.deformable_modes), tip.y.push_back(r.m.cmp.tip_max);
+                rm.point_labels.push_back(fmt(r.m.ms_per_frame, 2) + " MS");
+            }
+        q.series = {rm, mx, tip};
+        for (const auto& r : rows)
+            if (r.knob == "warping" && r.value == "off" && r.m.ok)
+                q.hlines.push_back({r.m.cmp.rms_mean, "RMS, warping off (scene modes)", 0x888888});
+        q.notes.push_back("labels: ms per frame");
+        if (auto st = plot::write_png(q, stem + "_modes.png"); !st) {
+            std::cerr << "hybridmodal tradeoff: " << st.message() << "\n";
+            return 1;
+        }
+        log("wrote " + stem + "_pareto.png, " + stem + "_modes.png");
+    }
+    return 0;
+}
+
+}  // namespace
+
+void add_tradeoff(CLI::App& app, int& rc) {
+    auto a = std::make_shared<TradeArgs>();
+    auto* c = app.add_subcommand("tradeoff", "sweep the speed/accuracy knobs of a scene against the full-space reference");
+    c->add_option("scene", a->scene, "SCENE.json")->required();
+    c->add_option("--frames", a->frames, "frames at the scene's dt (default 120)");
+    c->add_option("--json", a->json, "write the table as JSON");
+    c->add_option("--png-dir", a->png_dir, "write tradeoff_<scene>_pareto.png and _modes.png here");
+    c->add_option("--reps", a->reps, "timing repetitions per setting (default 3)");
+    c->add_option("--modes", a->modes, "mode counts to sweep (default 5 10 20 40 80)");
+    c->add_flag("--quiet", a->quiet, "no progress on stderr");
+    c->callback([a, &rc] { rc = run_tradeoff(*a); });
+}
+
+}  // namespace hm::cli

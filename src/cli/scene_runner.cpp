@@ -1,0 +1,619 @@
+// Scene runner for tradeoff / autobake / atlas (see scene_runner.hpp).
+// The action handling is copied from cmd_simulate.cpp (not shared with it).
+#include "cli/scene_runner.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <sstream>
+
+namespace hm::cli {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+
+Eigen::Isometry3d initial_transform(const SceneDesc& scene, const Model& m) {
+    const auto& in = scene.initial;
+    const double angle = in.rotation.norm();
+    const Eigen::Matrix3d R =
+        angle > 0 ? Eigen::AngleAxisd(angle, in.rotation / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();
+    const Eigen::Vector3d c = m.frame_com;
+    const Eigen::Vector3d target = in.position ? *in.position : c;
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() = R;
+    T.translation() = target - R * c;
+    return T;
+}
+
+int nearest_node(const std::vector<Eigen::Vector3d>& X, const Eigen::Vector3d& p) {
+    int best = 0;
+    for (size_t i = 0; i < X.size(); ++i)
+        if ((X[i] - p).norm() < (X[best] - p).norm()) best = static_cast<int>(i);
+    return best;
+}
+
+bool finite_vec(const std::vector<Eigen::Vector3d>& x) {
+    for (const auto& p : x)
+        if (!p.allFinite()) return false;
+    return true;
+}
+
+}  // namespace
+
+const char* integrator_name(Integrator i) { return i == Integrator::Newmark ? "newmark" : "backward_euler"; }
+
+double median(std::vector<double> v) {
+    if (v.empty()) return 0;
+    std::sort(v.begin(), v.end());
+    const size_t n = v.size();
+    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+Result<SceneCase> SceneCase::load(const std::string& scene_path) {
+    auto sc = load_scene(scene_path);
+    if (!sc) return sc.status();
+    SceneCase c;
+    c.scene = std::move(sc.value());
+    c.name = std::filesystem::path(scene_path).stem().string();
+    auto mesh = read_tet_mesh(c.scene.mesh);
+    if (!mesh) return mesh.status();
+    c.mesh = std::move(mesh.value());
+    if (!c.scene.surface.empty()) {
+        auto s = read_surface(c.scene.surface);
+        if (!s) return s.status();
+        c.surface = std::move(s.value());
+    }
+    return c;
+}
+
+SceneCase SceneCase::from_memory(SceneDesc scene, TetMesh mesh, std::string name) {
+    SceneCase c;
+    c.scene = std::move(scene);
+    c.mesh = std::move(mesh);
+    c.name = std::move(name);
+    return c;
+}
+
+std::string Knobs::bake_key() const {
+    std::ostringstream s;
+    s << "m" << modes << "/c" << constrained_cap << "/l" << (lumped ? (*lumped ? 1 : 0) : -1);
+    return s.str();
+}
+
+int region_free_dofs(const Model& m, int r) {
+    const auto& R = m.regions[r];
+    int n = 0;
+    for (auto a : R.anchored) n += a ? 0 : 1;
+    return 3 * n;
+}
+
+SceneDesc apply_knobs(const SceneDesc& scene, const Knobs& k, const Model* base) {
+    SceneDesc s = scene;
+    if (k.modes > 0)
+        for (size_t r = 0; r < s.regions.size(); ++r) {
+            auto& R = s.regions[r];
+            if (R.kind != RegionKind::Deformable) continue;
+            R.all_modes = false;
+            int modes = k.modes;
+            if (base && r < base->regions.size()) {
+                modes = std::min(modes, region_free_dofs(*base, static_cast<int>(r)));
+                modes = std::max(modes, base->regions[r].rigid_modes + 1);
+            }
+            R.modes = modes;
+        }
+    if (k.constrained_cap != -2) s.max_constrained_nodes = k.constrained_cap;
+    if (k.lumped) s.lumped_mass = *k.lumped;
+    if (k.integrator) s.simulation.integrator = *k.integrator;
+    if (k.warping) s.simulation.warping = *k.warping;
+    return s;
+}
+
+Result<ModelPtr> bake_case(const SceneCase& c, const Knobs& k, const Model* base) {
+    const SceneDesc s = apply_knobs(c.scene, k, base);
+    auto m = bake(c.mesh, c.surface ? &*c.surface : nullptr, s);
+    if (!m) return m.status();
+    return ModelPtr(std::make_shared<const Model>(std::move(m.value())));
+}
+
+int tip_node(const Model& m) {
+    const int n = static_cast<int>(m.rest_positions.size());
+    std::vector<int> anchored;
+    for (int i = 0; i < n; ++i) {
+        bool a = false;
+        for (const auto& [r, l] : m.node_copies[i]) a = a || m.regions[r].anchored[l];
+        if (a) anchored.push_back(i);
+    }
+    int best = 0;
+    double bestd = -1;
+    for (int i = 0; i < n; ++i) {
+        double d = 1e300;
+        if (anchored.empty()) d = (m.rest_positions[i] - m.frame_com).norm();
+        for (int a : anchored) d = std::min(d, (m.rest_positions[i] - m.rest_positions[a]).norm());
+        if (d > bestd) bestd = d, best = i;
+    }
+    return best;
+}
+
+double max_node_rotation(const Model& m, const Eigen::VectorXd& q, bool deformable_only) {
+    double w = 0;
+    for (const auto& R : m.regions) {
+        if (deformable_only && R.kind != RegionKind::Deformable) continue;
+        const Eigen::VectorXd W = R.psi * q.segment(R.offset, R.modes());
+        for (int i = 0; i < R.local_nodes(); ++i) w = std::max(w, W.segment<3>(3 * i).norm());
+    }
+    return w;
+}
+
+Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const Knobs& k, const RunOptions& o) {
+    if (!model) return Result<ReducedRun>::failure("run_reduced: no model");
+    const Model& m = *model;
+    const SceneDesc scene = apply_knobs(c.scene, k, nullptr);
+    const SimulationDesc& sim = scene.simulation;
+    if (!(k.dt_scale > 0)) return Result<ReducedRun>::failure("run_reduced: dt scale must be positive");
+    const double dt = sim.dt * k.dt_scale;
+    const int steps = std::max(1, static_cast<int>(std::lround(o.frames / k.dt_scale)));
+    const Eigen::Isometry3d T0 = initial_transform(scene, m);
+    const int n = static_cast<int>(m.rest_positions.size());
+
+    ReducedRun best;
+    double best_median = 1e300;
+    for (int rep = 0; rep < std::max(1, o.timing_reps); ++rep) {
+        const bool record = rep == 0;
+        ReducedRun run;
+        run.dt = dt;
+        run.total_modes = m.total_modes;
+        WorldDesc wd;
+        wd.gravity = sim.gravity;
+        wd.threads = 1;
+        World world(wd);
+        world.set_backend(o.backend ? o.backend() : make_cpu_backend(1));
+        BodyDesc bd;
+        bd.transform = T0;
+        bd.integrator = sim.integrator;
+        bd.alpha = sim.alpha;
+        bd.beta = sim.beta;
+        bd.warping = sim.warping;
+        bd.linear_velocity = scene.initial.velocity;
+        bd.angular_velocity = scene.initial.angular_velocity;
+        auto body = world.create_body(model, bd);
+        if (!body) return body.status();
+        if (o.setup)
+            if (auto st = o.setup(world, *body, m); !st) return st;
+        struct Live {
+            const ActionDesc* a;
+            std::vector<int> nodes;
+            ConstraintId c;
+        };
+        std::vector<Live> live;
+        for (const auto& act : scene.actions) {
+            Live l{&act, {}, {}};
+            if (act.type == ActionDesc::Type::Force) {
+                for (int i = 0; i < n; ++i)
+                    if (act.box.contains(m.rest_positions[i])) l.nodes.push_back(i);
+            } else if (act.type == ActionDesc::Type::Drag) {
+                const int best_node = nearest_node(m.rest_positions, act.near);
+                l.nodes.push_back(best_node);
+                const double ks = act.soft ? (act.stiffness > 0 ? act.stiffness : 1e3) : 0.0;
+                auto cid = world.add_position_constraint(*body, best_node, eval_keys(act.keys, 0.0), ks);
+                if (!cid) return cid.status();
+                l.c = *cid;
+            } else {
+                if (o.skip_orient) continue;
+                int region = -1;
+                for (size_t r = 0; r < m.regions.size(); ++r)
+                    if (m.regions[r].name == act.region) region = static_cast<int>(r);
+                if (region < 0) return Result<ReducedRun>::failure("orient action: no region '" + act.region + "'");
+                auto cid = world.add_region_orientation_constraint(*body, region, eval_keys(act.keys, 0.0));
+                if (!cid) return cid.status();
+                l.c = *cid;
+                ++run.orient_actions;
+            }
+            live.push_back(std::move(l));
+        }
+        HostVertices hv;
+        Eigen::VectorXd q, v;
+        std::vector<Eigen::Vector3d> x, xprev = m.rest_positions;
+        for (auto& p : xprev) p = T0 * p;
+        double work_forces = 0;
+        run.step_ms.reserve(steps);
+        run.recon_ms.reserve(steps);
+        for (int s = 1; s <= steps; ++s) {
+            const double t0 = (s - 1) * dt, t1 = s * dt;
+            std::vector<std::pair<int, Eigen::Vector3d>> applied;
+            for (auto& l : live) {
+                if (l.a->type == ActionDesc::Type::Force) {
+                    if (t0 >= l.a->start && t0 < l.a->end)
+                        for (int nd : l.nodes) {
+                            world.add_node_force(*body, nd, l.a->force);
+                            applied.emplace_back(nd, l.a->force);
+                        }
+                } else {
+                    world.set_constraint_target(l.c, eval_keys(l.a->keys, t1));
+                }
+            }
+            if (o.per_frame) o.per_frame(world, *body, s, t1);
+            const auto c0 = Clock::now();
+            const Status st = world.step(dt);
+            const double step_ms = ms_since(c0);
+            if (!st) {
+                run.finite = false;
+                run.failure = "step " + std::to_string(s) + ": " + st.message();
+                break;
+            }
+            const auto c1 = Clock::now();
+            world.get_state(*body, q, v);
+            ReconstructBatch batch;
+            batch.model = &m;
+            batch.target = ReconstructTarget::Render;
+            batch.path = k.path;
+            batch.normals = o.normals;
+            batch.bodies = 1;
+            batch.q = q.data();
+            auto fr = world.frame(*body);
+            Eigen::Isometry3d T = T0;
+            if (fr && fr->floating) {
+                T.linear() = fr->orientation.toRotationMatrix();
+                T.translation() = fr->position - T.linear() * m.frame_com;
+            }
+            double Tm[12];
+            const Eigen::Matrix<double, 3, 4> M = T.matrix().topRows<3>();
+            for (int r = 0; r < 3; ++r)
+                for (int cc = 0; cc < 4; ++cc) Tm[4 * r + cc] = M(r, cc);
+            batch.transforms = Tm;
+            const uint8_t warp = sim.warping ? 1 : 0;
+            batch.warping = &warp;
+            const Status rs = world.backend().reconstruct(batch, &hv);
+            const double recon_ms = ms_since(c1) - 0.0;
+            if (!rs) return rs;
+            run.step_ms.push_back(step_ms);
+            run.recon_ms.push_back(recon_ms);
+            if (!record) continue;
+            // ---- measurements (not timed) ----
+            if (!q.allFinite() || !v.allFinite()) {
+                run.finite = false;
+                run.failure = "step " + std::to_string(s) + ": non-finite reduced state";
+                break;
+            }
+            world.node_positions(*body, x);
+            if (!finite_vec(x)) {
+                run.finite = false;
+                run.failure = "step " + std::to_string(s) + ": non-finite positions";
+                break;
+            }
+            for (const auto& [nd, f] : applied) work_forces += f.dot(x[nd] - xprev[nd]);
+            auto stt = world.stats(*body);
+            if (stt) {
+                const double diag = m.bbox_diagonal > 0 ? m.bbox_diagonal : 1.0;
+                run.max_boundary_deviation = std::max(run.max_boundary_deviation, stt->boundary_deviation / diag);
+                run.max_rigid_distortion = std::max(run.max_rigid_distortion, stt->rigid_distortion);
+                run.max_constraint_residual = std::max(run.max_constraint_residual, stt->constraint_residual);
+                run.mech_energy.push_back(stt->kinetic_energy + stt->elastic_energy);
+                run.input_work.push_back(-stt->potential_energy + work_forces);
+                run.free_dofs = stt->free_dofs;
+            }
+            run.max_abs_volume_change =
+                std::max(run.max_abs_volume_change, std::abs(metrics::volume_change(m.rest_positions, x, m.tets)));
+            if (o.measure_w) {
+                run.max_w = std::max(run.max_w, max_node_rotation(m, q));
+                run.max_w_deformable = std::max(run.max_w_deformable, max_node_rotation(m, q, true));
+            }
+            if (o.record_nodes) run.nodes.push_back(x);
+            if (o.record_render) run.render.push_back(hv.positions);
+            xprev = x;
+        }
+        run.steps = static_cast<int>(run.step_ms.size());
+        run.median_step_ms = median(run.step_ms);
+        run.median_recon_ms = median(run.recon_ms);
+        std::vector<double> frame(run.step_ms.size());
+        for (size_t i = 0; i < frame.size(); ++i) frame[i] = run.step_ms[i] + run.recon_ms[i];
+        run.median_frame_ms = median(frame);
+        if (record) {
+            best = std::move(run);
+            best_median = best.median_frame_ms;
+        } else if (run.median_frame_ms < best_median && run.finite) {
+            best_median = run.median_frame_ms;
+            best.step_ms = std::move(run.step_ms);
+            best.recon_ms = std::move(run.recon_ms);
+            best.median_step_ms = run.median_step_ms;
+            best.median_recon_ms = run.median_recon_ms;
+            best.median_frame_ms = run.median_frame_ms;
+        }
+        if (!best.finite) break;
+    }
+    return best;
+}
+
+Result<ReferenceRun> run_reference(const SceneCase& c, const std::vector<int32_t>& tet_region, const ReferenceOptions& o) {
+    SceneDesc scene = c.scene;
+    if (o.lumped) scene.lumped_mass = *o.lumped;
+    auto desc = reference::CorotationalFem::from_scene(c.mesh, scene, tet_region);
+    if (!desc) return desc.status();
+    reference::CorotationalFem ref(c.mesh, *desc);
+    if (!ref.status()) return ref.status();
+    const int n = static_cast<int>(c.mesh.nodes.size());
+    const double dt = scene.simulation.dt * o.dt_scale;
+    const int steps = std::max(1, static_cast<int>(std::lround(o.frames / o.dt_scale)));
+    ReferenceRun out;
+    out.dt = dt;
+
+    // Initial state of a free body (no anchored node): placed and moving like the reduced body.
+    bool any_anchor = false;
+    for (auto a : ref.anchored()) any_anchor = any_anchor || a;
+    if (!any_anchor) {
+        double mass = 0;
+        Eigen::Vector3d com = Eigen::Vector3d::Zero();
+        for (int i = 0; i < n; ++i) mass += ref.lumped_mass()[i], com += ref.lumped_mass()[i] * c.mesh.nodes[i];
+        com /= mass;
+        const auto& in = scene.initial;
+        const double angle = in.rotation.norm();
+        const Eigen::Matrix3d R =
+            angle > 0 ? Eigen::AngleAxisd(angle, in.rotation / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();
+        const Eigen::Vector3d p = in.position ? *in.position : com;
+        Eigen::VectorXd x(3 * n), v(3 * n);
+        for (int i = 0; i < n; ++i) {
+            const Eigen::Vector3d xi = p + R * (c.mesh.nodes[i] - com);
+            x.segment<3>(3 * i) = xi;
+            v.segment<3>(3 * i) = in.velocity + in.angular_velocity.cross(xi - p);
+        }
+        ref.set_state(x, v);
+    }
+
+    struct Drag {
+        const ActionDesc* a;
+        int node;
+    };
+    std::vector<std::pair<const ActionDesc*, std::vector<int>>> forces;
+    std::vector<Drag> drags;
+    for (const auto& act : scene.actions) {
+        if (act.type == ActionDesc::Type::Force) {
+            std::vector<int> nodes;
+            for (int i = 0; i < n; ++i)
+                if (act.box.contains(c.mesh.nodes[i])) nodes.push_back(i);
+            forces.emplace_back(&act, std::move(nodes));
+        } else if (act.type == ActionDesc::Type::Drag) {
+            drags.push_back({&act, nearest_node(c.mesh.nodes, act.near)});
+        } else {
+            ++out.orients_skipped;
+        }
+    }
+    out.drags = static_cast<int>(drags.size());
+    Eigen::VectorXd fg(3 * n);
+    for (int i = 0; i < n; ++i) fg.segment<3>(3 * i) = ref.lumped_mass()[i] * scene.simulation.gravity;
+
+    const int nd = 3 * static_cast<int>(drags.size());
+    Eigen::MatrixXd Cinv;                      // inverse compliance of the dragged DOFs
+    Eigen::VectorXd F = Eigen::VectorXd::Zero(nd);  // drag forces (kept from step to step)
+    auto dragged = [&](const Eigen::VectorXd& x) {
+        Eigen::VectorXd d(nd);
+        for (size_t j = 0; j < drags.size(); ++j) d.segment<3>(3 * j) = x.segment<3>(3 * drags[j].node);
+        return d;
+    };
+    auto add_drag = [&](Eigen::VectorXd& f, const Eigen::VectorXd& Fd) {
+        for (size_t j = 0; j < drags.size(); ++j) f.segment<3>(3 * drags[j].node) += Fd.segment<3>(3 * j);
+    };
+
+    for (int s = 1; s <= steps; ++s) {
+        const double t0 = (s - 1) * dt, t1 = s * dt;
+        Eigen::VectorXd f = fg;
+        for (const auto& [a, nodes] : forces)
+            if (t0 >= a->start && t0 < a->end)
+                for (int i : nodes) f.segment<3>(3 * i) += a->force;
+        if (o.extra_force) o.extra_force(s, t0, f);
+        const auto c0 = Clock::now();
+        if (nd > 0) {
+            const Eigen::VectorXd x0 = ref.positions(), v0 = ref.velocity();
+            if (Cinv.size() == 0) {  // compliance of the dragged DOFs for the first step (linear in f)
+                Eigen::MatrixXd C(nd, nd);
+                if (auto st = ref.step(dt, f); !st) return st;
+                const Eigen::VectorXd base = dragged(ref.positions());
+                for (int j = 0; j < nd; ++j) {
+                    ref.set_state(x0, v0);
+                    Eigen::VectorXd fj = f;
+                    Eigen::VectorXd e = Eigen::VectorXd::Zero(nd);
+                    e[j] = 1.0;
+                    add_drag(fj, e);
+                    if (auto st = ref.step(dt, fj); !st) return st;
+                    C.col(j) = dragged(ref.positions()) - base;
+                }
+                ref.set_state(x0, v0);
+                Cinv = C.completeOrthogonalDecomposition().pseudoInverse();
+            }
+            Eigen::VectorXd target(nd);
+            for (size_t j = 0; j < drags.size(); ++j) target.segment<3>(3 * j) = eval_keys(drags[j].a->keys, t1);
+            Eigen::VectorXd ft = f;
+            add_drag(ft, F);
+            if (auto st = ref.step(dt, ft); !st) {
+                out.finite = false;
+                out.failure = "step " + std::to_string(s) + ": " + st.message();
+                break;
+            }
+            F += Cinv * (target - dragged(ref.positions()));
+            ref.set_state(x0, v0);
+            add_drag(f, F);
+        }
+        const Status st = ref.step(dt, f);
+        out.step_ms.push_back(ms_since(c0));
+        if (!st) {
+            out.finite = false;
+            out.failure = "step " + std::to_string(s) + ": " + st.message();
+            break;
+        }
+        if (o.post_step) o.post_step(ref, s, t1);
+        if (!ref.positions().allFinite()) {
+            out.finite = false;
+            out.failure = "step " + std::to_string(s) + ": non-finite positions";
+            break;
+        }
+        out.nodes.push_back(ref.node_positions());
+    }
+    out.steps = static_cast<int>(out.nodes.size());
+    out.median_step_ms = median(out.step_ms);
+    return out;
+}
+
+Result<Comparison> compare(const Model& m, const ReducedRun& a, const ReferenceRun& r, int tip) {
+    Comparison c;
+    c.steps = static_cast<int>(std::min(a.nodes.size(), r.nodes.size()));
+    if (c.steps == 0) return Result<Comparison>::failure("compare: no common steps");
+    const double diag = m.bbox_diagonal;
+    const metrics::Trajectory A(a.nodes.begin(), a.nodes.begin() + c.steps);
+    const metrics::Trajectory B(r.nodes.begin(), r.nodes.begin() + c.steps);
+    auto e = metrics::trajectory_error(A, B, diag);
+    if (!e) return e.status();
+    c.rms_mean = e->mean_rms;
+    c.rms_max = e->max_rms;
+    c.max_node = e->max_max;
+    c.tip = tip;
+    if (tip >= 0) {
+        auto te = metrics::node_error(A, B, tip, diag);
+        if (!te) return te.status();
+        c.tip_max = te->max;
+    }
+    for (const auto& fr : B)
+        c.ref_max_abs_volume_change =
+            std::max(c.ref_max_abs_volume_change, std::abs(metrics::volume_change(m.rest_positions, fr, m.tets)));
+    if (!a.render.empty()) {
+        const auto& emb = m.render.embedding;
+        double sum = 0;
+        const int steps = std::min(c.steps, static_cast<int>(a.render.size()));
+        for (int s = 0; s < steps; ++s) {
+            double se = 0;
+            for (size_t vtx = 0; vtx < emb.size(); ++vtx) {
+                Eigen::Vector3d x = Eigen::Vector3d::Zero();
+                for (int j = 0; j < 4; ++j) {
+                    if (emb[vtx].weight[j] == 0) continue;
+                    const int cp = emb[vtx].copy[j];
+                    const int node = m.regions[m.copy_region[cp]].nodes[m.copy_local[cp]];
+                    x += emb[vtx].weight[j] * B[s][node];
+                }
+                const Eigen::Vector3d y(a.render[s][3 * vtx], a.render[s][3 * vtx + 1], a.render[s][3 * vtx + 2]);
+                se += (x - y).squaredNorm();
+            }
+            sum += std::sqrt(se / static_cast<double>(std::max<size_t>(1, emb.size()))) / diag;
+        }
+        c.render_rms_mean = sum / steps;
+    }
+    return c;
+}
+
+}  // namespace hm::cli
+
+namespace hm::cli {
+
+Evaluator::Evaluator(const SceneCase& c, int frames, int timing_reps) : c_(c), frames_(frames), reps_(timing_reps) {
+    for (const auto& a : c.scene.actions) orient_ = orient_ || a.type == ActionDesc::Type::Orient;
+}
+
+Status Evaluator::init() {
+    auto m = bake_case(c_, Knobs{}, nullptr);
+    if (!m) return m.status();
+    base_ = *m;
+    models_[Knobs{}.bake_key()] = base_;
+    return Status::ok();
+}
+
+Result<const ReferenceRun*> Evaluator::reference(double dt_scale) {
+    auto it = refs_.find(dt_scale);
+    if (it != refs_.end()) return &it->second;
+    if (log_) log_("reference: dt x " + std::to_string(dt_scale) + " ...");
+    ReferenceOptions ro;
+    ro.frames = frames_;
+    ro.dt_scale = dt_scale;
+    auto r = run_reference(c_, base_->tet_region, ro);
+    if (!r) return r.status();
+    if (log_) {
+        std::ostringstream s;
+        s << "reference: dt x " << dt_scale << ": " << r->steps << " steps, " << median(r->step_ms) << " ms/step"
+          << (r->finite ? "" : " (stopped: " + r->failure + ")");
+        log_(s.str());
+    }
+    return &refs_.emplace(dt_scale, std::move(r.value())).first->second;
+}
+
+Measured Evaluator::measure(const Knobs& k, bool record_render) {
+    Measured out;
+    out.knobs = k;
+    ModelPtr model;
+    const std::string key = k.bake_key();
+    if (auto it = models_.find(key); it != models_.end()) {
+        model = it->second;
+    } else {
+        auto m = bake_case(c_, k, base_.get());
+        if (!m) {
+            out.error = "bake: " + m.message();
+            return out;
+        }
+        model = *m;
+        models_[key] = model;
+    }
+    out.model = model;
+    out.modes = model->total_modes;
+    for (const auto& R : model->regions)
+        if (R.kind == RegionKind::Deformable) out.deformable_modes += R.modes();
+    out.free_dofs = model->free_dofs();
+    RunOptions o;
+    o.frames = frames_;
+    o.timing_reps = reps_;
+    o.record_render = record_render && !orient_;
+    auto run = run_reduced(c_, model, k, o);
+    if (!run) {
+        out.error = "run: " + run.message();
+        return out;
+    }
+    out.run = std::move(run.value());
+    const ReducedRun* for_error = &out.run;
+    ReducedRun skipped;
+    if (orient_) {  // the reference cannot apply orient actions: compare a run without them
+        RunOptions o2 = o;
+        o2.timing_reps = 1;
+        o2.skip_orient = true;
+        o2.record_render = record_render;
+        auto r2 = run_reduced(c_, model, k, o2);
+        if (!r2) {
+            out.error = "run: " + r2.message();
+            return out;
+        }
+        skipped = std::move(r2.value());
+        for_error = &skipped;
+    }
+    out.step_ms = out.run.median_step_ms;
+    out.recon_ms = out.run.median_recon_ms;
+    out.ms_per_step = out.run.median_frame_ms;
+    out.ms_per_frame = out.ms_per_step / k.dt_scale;
+    auto ref = reference(k.dt_scale);
+    if (!ref) {
+        out.error = "reference: " + ref.message();
+        return out;
+    }
+    auto cmp = compare(*model, *for_error, **ref, tip_node(*model));
+    if (!cmp) {
+        out.error = "compare: " + cmp.message();
+        return out;
+    }
+    out.cmp = *cmp;
+    if (fine_scale_ > 0 && fine_scale_ < k.dt_scale) {
+        auto fine = reference(fine_scale_);
+        const double ratio = k.dt_scale / fine_scale_;
+        const int step = static_cast<int>(std::lround(ratio));
+        if (fine && std::abs(ratio - step) < 1e-9) {
+            metrics::Trajectory A, B;
+            for (size_t s = 0; s < for_error->nodes.size(); ++s) {
+                const size_t fs = (s + 1) * step - 1;
+                if (fs >= (*fine)->nodes.size()) break;
+                A.push_back(for_error->nodes[s]);
+                B.push_back((*fine)->nodes[fs]);
+            }
+            if (!A.empty())
+                if (auto e = metrics::trajectory_error(A, B, model->bbox_diagonal)) out.rms_vs_fine = e->mean_rms;
+        }
+    } else if (fine_scale_ > 0 && fine_scale_ == k.dt_scale) {
+        out.rms_vs_fine = out.cmp.rms_mean;
+    }
+    out.ok = for_error->finite && out.run.finite;
+    if (!out.ok) out.error = for_error->finite ? out.run.failure : for_error->failure;
+    return out;
+}
+
+}  // namespace hm::cli
