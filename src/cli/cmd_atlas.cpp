@@ -31,6 +31,9 @@ struct AtlasArgs {
     std::string json, md;
     bool quiet = false;
     int frames = 200;
+    std::string only;    ///< run only this group
+    int modes = 0;       ///< override the mode count of every case (exploration)
+    int cap = -2;        ///< override the constrained-node cap
 };
 
 // Box [0,L] x [0,W] x [0,H], nx*ny*nz cubes of 6 (Kuhn) tets (as tests/test_util.hpp).
@@ -73,6 +76,9 @@ struct Case {
     bool conflict = false;     ///< two hard constraints on the tip node with different targets + an orientation
     bool reference = true;
     int cells_x = 8;
+    int cap = -2;
+    bool face_drive = false;   ///< with twist: drive the tip face nodes by hard position constraints (no rigid block)
+    double alpha = 0;          ///< Rayleigh mass damping (both solvers)
 };
 
 struct Outcome {
@@ -85,8 +91,11 @@ struct Outcome {
     double rms = -1, max_node = -1, tip = -1;
     double boundary = 0, volume = 0, residual = 0, ref_volume = -1, distortion = 0;
     double tip_disp = 0;  ///< max tip displacement / length
+    double tip_rel = -1;  ///< tip error / max tip displacement
     double ms = 0;
     int total_modes = 0, free_dofs = 0;
+    double block_err = 0;  ///< driven rigid block: max distance from its prescribed motion / L
+    std::string verdict;
     std::string note;
 };
 
@@ -103,6 +112,19 @@ std::string g3(double v) {
     return s.str();
 }
 
+// One word per case: what went wrong first.
+std::string verdict(const Outcome& o) {
+    if (!o.ran) return "error";
+    if (!o.finite) return "DIVERGED";
+    if (o.max_w > 100 || o.volume > 10) return "BLOW-UP (finite, geometry meaningless)";
+    if (!o.bounded) return "ENERGY GAIN";
+    if (o.c.twist != 0 && o.block_err > 0.05) return "CONSTRAINT MISS";
+    if (o.c.conflict) return o.residual > 1e-3 ? "ok (least squares, as designed)" : "ok";
+    if (o.rms > 0.05) return "INACCURATE (> 5%)";
+    if (o.rms > 0.01) return "approx. (1-5%)";
+    return "ok";
+}
+
 Outcome run_case(const Case& k) {
     Outcome o;
     o.c = k;
@@ -111,7 +133,8 @@ Outcome run_case(const Case& k) {
     SceneDesc s;
     s.materials["m"] = Material{k.E, k.nu, k.rho};
     s.materials["hard"] = Material{k.E, 0.3, k.rho};
-    const bool hybrid = k.twist != 0;
+    const bool driven = k.twist != 0;
+    const bool hybrid = driven && !k.face_drive;
     if (hybrid) {
         RegionDesc rig;
         rig.name = "end";
@@ -129,10 +152,11 @@ Outcome run_case(const Case& k) {
     const double tol = 1e-6 * L;
     s.anchors.push_back({Eigen::Vector3d(-tol, -W, -W), Eigen::Vector3d(tol, 2 * W, 2 * W)});
     s.simulation.dt = k.dt;
+    s.simulation.alpha = k.alpha;
     s.simulation.gravity = k.gravity ? Eigen::Vector3d(0, -9.81, 0) : Eigen::Vector3d::Zero();
     const double ramp = 0.6 * k.steps * k.dt;
     if (hybrid) {
-        ActionDesc a;
+        ActionDesc a;  // + a position constraint on the face centre (below)
         a.type = ActionDesc::Type::Orient;
         a.region = "end";
         const Eigen::Vector3d w = k.twist * k.twist_axis.normalized();
@@ -148,6 +172,7 @@ Outcome run_case(const Case& k) {
         a.force = Eigen::Vector3d(0, -k.tip_force / std::max(1, n), 0);
         s.actions.push_back(a);
     }
+    if (k.cap != -2) s.max_constrained_nodes = k.cap;
     SceneCase sc = SceneCase::from_memory(s, mesh, k.group + ":" + k.label);
     auto model = bake_case(sc, Knobs{}, nullptr);
     if (!model) {
@@ -167,38 +192,42 @@ Outcome run_case(const Case& k) {
         const int n = std::min<int>(k.pins, static_cast<int>(free_nodes.size()));
         for (int j = 0; j < n; ++j) pins.push_back(free_nodes[(static_cast<size_t>(j) * free_nodes.size()) / n]);
     }
-    // Twist/turn cases: the rigid end block is driven fully (orientation action + a hard position
-    // constraint on its tip-face centre node, both keyed to a rotation about the block's rest centroid),
-    // so that the reference, which prescribes the block's nodes kinematically, sees the same motion.
+    // Twist/turn cases. Hybrid: the rigid end block is driven fully (orientation action + a hard
+    // position constraint on its tip-face centre node, keyed to a rotation about the block's rest
+    // centroid). Face drive: every tip-face node gets a hard position constraint on the rotated face.
+    // The reference prescribes the same nodes kinematically, so both see the same motion.
     Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-    std::vector<int> block;
-    int face_centre = -1;
-    if (hybrid) {
+    std::vector<int> block;  // nodes whose motion is prescribed
+    std::vector<int> constrained_nodes;
+    if (driven) {
+        const double x0 = hybrid ? L * (1 - 1.0 / k.cells_x) - tol : L - tol;
         for (int i = 0; i < static_cast<int>(m.rest_positions.size()); ++i)
-            if (m.rest_positions[i].x() >= L * (1 - 1.0 / k.cells_x) - tol) block.push_back(i), centroid += m.rest_positions[i];
+            if (m.rest_positions[i].x() >= x0) block.push_back(i), centroid += m.rest_positions[i];
         centroid /= static_cast<double>(block.size());
-        face_centre = nearest_node_to(m.rest_positions, Eigen::Vector3d(L, 0.5 * W, 0.5 * W));
+        if (hybrid) constrained_nodes.push_back(nearest_node_to(m.rest_positions, Eigen::Vector3d(L, 0.5 * W, 0.5 * W)));
+        else constrained_nodes = block;
     }
     auto block_rotation = [&](double t) {
         const double th = k.twist * std::min(1.0, t / ramp);
         return Eigen::AngleAxisd(th, k.twist_axis.normalized()).toRotationMatrix();
     };
-    ConstraintId face_c;
+    std::vector<ConstraintId> drive_c;
     RunOptions ro;
     ro.frames = k.steps;
     ro.per_frame = [&](World& w, BodyId, int, double t1) {
-        if (!face_c.is_null())
-            w.set_constraint_target(face_c, centroid + block_rotation(t1) * (m.rest_positions[face_centre] - centroid));
+        for (size_t j = 0; j < drive_c.size(); ++j)
+            w.set_constraint_target(drive_c[j], centroid + block_rotation(t1) * (m.rest_positions[constrained_nodes[j]] - centroid));
     };
     ro.measure_w = true;
     ro.normals = true;
     ro.setup = [&](World& w, BodyId b, const Model& mm) -> Status {
         for (int p : pins)
             if (auto c = w.add_position_constraint(b, p, mm.rest_positions[p]); !c) return c.status();
-        if (face_centre >= 0) {
-            auto c = w.add_position_constraint(b, face_centre, mm.rest_positions[face_centre]);
+        drive_c.clear();
+        for (int p : constrained_nodes) {
+            auto c = w.add_position_constraint(b, p, mm.rest_positions[p]);
             if (!c) return c.status();
-            face_c = *c;
+            drive_c.push_back(*c);
         }
         if (k.conflict) {
             const Eigen::Vector3d X = mm.rest_positions[tip];
@@ -224,6 +253,11 @@ Outcome run_case(const Case& k) {
     o.volume = run->max_abs_volume_change;
     o.residual = run->max_constraint_residual;
     o.distortion = run->max_rigid_distortion;
+    for (size_t st = 0; st < run->nodes.size() && driven; ++st) {
+        const Eigen::Matrix3d R = block_rotation((st + 1) * k.dt);
+        for (int p : block)
+            o.block_err = std::max(o.block_err, (run->nodes[st][p] - (centroid + R * (m.rest_positions[p] - centroid))).norm() / L);
+    }
     for (const auto& fr : run->nodes) o.tip_disp = std::max(o.tip_disp, (fr[tip] - m.rest_positions[tip]).norm() / L);
     // Energy: kinetic + elastic against the work put in by gravity and forces; with constraints
     // (which put in work we do not measure) against the final mechanical energy.
@@ -232,7 +266,7 @@ Outcome run_case(const Case& k) {
         double emax = 0, wmax = 0;
         for (double e : E) emax = std::max(emax, std::isfinite(e) ? e : 1e300);
         for (double w : run->input_work) wmax = std::max(wmax, std::abs(w));
-        const bool constrained = hybrid || k.pins > 0 || k.conflict;
+        const bool constrained = driven || k.pins > 0 || k.conflict;
         const size_t cut = E.size() - std::max<size_t>(1, E.size() / 10);
         double early = 0, late = 0;
         for (size_t i = 0; i < E.size(); ++i) (i < cut ? early : late) = std::max(i < cut ? early : late, E[i]);
@@ -250,12 +284,12 @@ Outcome run_case(const Case& k) {
     if (k.reference && o.finite) {
         ReferenceOptions rf;
         rf.frames = k.steps;
-        if (hybrid || !pins.empty())
+        if (driven || !pins.empty())
             rf.post_step = [&](reference::CorotationalFem& ref, int step, double t1) {
                 Eigen::VectorXd x = ref.positions(), v = ref.velocity();
                 const double h = k.dt;
                 for (int p : pins) x.segment<3>(3 * p) = m.rest_positions[p], v.segment<3>(3 * p).setZero();
-                if (hybrid) {
+                if (driven) {
                     const Eigen::Matrix3d R = block_rotation(t1);
                     for (int p : block) {
                         const Eigen::Vector3d xn = centroid + R * (m.rest_positions[p] - centroid);
@@ -273,6 +307,7 @@ Outcome run_case(const Case& k) {
                 o.rms = cmp->rms_mean;
                 o.max_node = cmp->max_node;
                 o.tip = cmp->tip_max;
+                if (o.tip_disp > 1e-9) o.tip_rel = cmp->tip_max * m.bbox_diagonal / (o.tip_disp * L);
                 o.ref_volume = cmp->ref_max_abs_volume_change;
             }
             if (!ref->finite) o.note += "reference stopped: " + ref->failure + "; ";
@@ -280,6 +315,7 @@ Outcome run_case(const Case& k) {
             o.note += "reference: " + ref.message() + "; ";
         }
     }
+    o.verdict = verdict(o);
     return o;
 }
 
@@ -315,6 +351,33 @@ std::vector<Case> cases(int frames) {
             c.twist_axis = Eigen::Vector3d(0, 1, 0);
             c.gravity = false;
         });
+    // Bending by a tip force (no gravity, damped to near-static): where does modal warping break?
+    for (double f : {10.0, 30.0, 100.0, 200.0, 300.0, 500.0, 1000.0, 2000.0, 3000.0, 1e4})
+        add("bend", "tip force " + g3(f) + " N, damped", [=](Case& c) {
+            c.tip_force = f;
+            c.gravity = false;
+            c.alpha = 3.0;
+            c.modes = 40;
+        });
+    // Tip face driven by position constraints (no interface): modal warping alone, large rotations.
+    for (int modes : {40, 120})
+        for (double t : {0.05, 0.125, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0})
+            add("face-bend", "face turned " + g3(t) + " pi (y), " + std::to_string(modes) + " modes", [=](Case& c) {
+                c.twist = t * M_PI;
+                c.twist_axis = Eigen::Vector3d(0, 1, 0);
+                c.face_drive = true;
+                c.gravity = false;
+                c.modes = modes;
+                c.alpha = 3.0;
+            });
+    for (double t : {0.25, 0.5, 1.0, 1.5, 2.0, 3.0})
+        add("face-twist", "face twisted " + g3(t) + " pi (x), 120 modes", [=](Case& c) {
+            c.twist = t * M_PI;
+            c.face_drive = true;
+            c.gravity = false;
+            c.modes = 120;
+            c.alpha = 3.0;
+        });
     for (double s : {1e-3, 1e3}) add("scale", "scale " + g3(s), [=](Case& c) { c.scale = s; });
     for (int k : {2, 200}) add("modes", std::to_string(k) + " modes", [=](Case& c) { c.modes = k; });
     for (int p : {10, 72}) add("constraints", std::to_string(p) + " hard pins at rest", [=](Case& c) { c.pins = p; });
@@ -331,21 +394,25 @@ std::vector<Case> cases(int frames) {
 
 int run_atlas(const AtlasArgs& a) {
     std::vector<Outcome> out;
-    for (const Case& c : cases(a.frames)) {
+    for (Case c : cases(a.frames)) {
+        if (!a.only.empty() && c.group != a.only) continue;
+        if (a.modes > 0) c.modes = a.modes;
+        if (a.cap != -2) c.cap = a.cap;
         if (!a.quiet) std::cerr << "[atlas] " << c.group << ": " << c.label << " ...\n";
         out.push_back(run_case(c));
     }
     std::ostringstream md;
-    md << "| group | case | finite | energy bounded | energy ratio | max abs(w) all / deformable [rad] | max tip disp / L | "
-          "RMS err vs ref | worst node | max dV/V (ref) | boundary dev | constraint residual | ms/step |\n";
-    md << "|---|---|:---:|:---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+    md << "| group | case | verdict | finite | energy bounded | energy ratio | max abs(w) all / deformable [rad] | max tip disp / L | tip err / tip disp | "
+          "RMS err vs ref | worst node | max dV/V (ref) | boundary dev | constraint residual (driven-node error / L) | ms/step |\n";
+    md << "|---|---|---|:---:|:---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
     for (const auto& o : out) {
-        md << "| " << o.c.group << " | " << o.c.label << " | " << (o.finite ? "yes" : "**no**") << " | "
+        md << "| " << o.c.group << " | " << o.c.label << " | " << o.verdict << " | " << (o.finite ? "yes" : "**no**") << " | "
            << (o.bounded ? "yes" : "**no**") << " | " << (o.energy_kind.empty() ? "-" : g3(o.energy_ratio) + " (" + o.energy_kind + ")")
            << " | " << g3(o.max_w) << " / " << g3(o.max_w_def) << " | " << g3(o.tip_disp) << " | "
+           << (o.tip_rel >= 0 ? g3(o.tip_rel) : "-") << " | "
            << (o.rms >= 0 ? g3(o.rms) : "-") << " | " << (o.max_node >= 0 ? g3(o.max_node) : "-") << " | " << g3(o.volume)
            << " (" << (o.ref_volume >= 0 ? g3(o.ref_volume) : "-") << ") | " << g3(o.boundary) << " | " << g3(o.residual)
-           << " | " << g3(o.ms) << " |";
+           << (o.c.twist != 0 ? " (" + g3(o.block_err) + ")" : std::string()) << " | " << g3(o.ms) << " |";
         if (!o.failure.empty() || !o.note.empty()) md << " " << o.failure << " " << o.note;
         md << "\n";
     }
@@ -361,16 +428,16 @@ int run_atlas(const AtlasArgs& a) {
     if (!a.json.empty()) {
         nlohmann::json j = nlohmann::json::array();
         for (const auto& o : out)
-            j.push_back({{"group", o.c.group},       {"case", o.c.label},         {"finite", o.finite},
+            j.push_back({{"group", o.c.group}, {"verdict", o.verdict},       {"case", o.c.label},         {"finite", o.finite},
                          {"bounded", o.bounded},     {"energy_ratio", o.energy_ratio}, {"energy_kind", o.energy_kind},
-                         {"max_w", o.max_w},         {"max_w_deformable", o.max_w_def}, {"max_tip_displacement", o.tip_disp},
+                         {"max_w", o.max_w},         {"max_w_deformable", o.max_w_def}, {"max_tip_displacement", o.tip_disp}, {"tip_error_relative", o.tip_rel},
                          {"rms_mean", o.rms},        {"max_node_error", o.max_node}, {"tip_error", o.tip},
                          {"volume_change", o.volume}, {"reference_volume_change", o.ref_volume},
                          {"boundary_deviation", o.boundary}, {"constraint_residual", o.residual},
                          {"rigid_distortion", o.distortion}, {"ms_per_step", o.ms}, {"failure", o.failure}, {"note", o.note},
                          {"E", o.c.E}, {"nu", o.c.nu}, {"dt", o.c.dt}, {"steps", o.c.steps}, {"scale", o.c.scale},
                          {"tip_force", o.c.tip_force}, {"twist", o.c.twist}, {"modes", o.c.modes}, {"pins", o.c.pins},
-                         {"total_modes", o.total_modes}, {"free_dofs", o.free_dofs}});
+                         {"total_modes", o.total_modes}, {"driven_block_error", o.block_err}, {"free_dofs", o.free_dofs}});
         std::ofstream f(a.json);
         if (!f) {
             std::cerr << "hybridmodal atlas: cannot write " << a.json << "\n";
@@ -389,6 +456,9 @@ void add_atlas(CLI::App& app, int& rc) {
     c->add_option("--json", a->json, "write the results as JSON");
     c->add_option("--md", a->md, "write the Markdown table");
     c->add_option("--frames", a->frames, "steps per case (default 200; dt cases cover 2 s)");
+    c->add_option("--only", a->only, "run only this group (base, nu, E, dt, force, twist, turn, scale, modes, constraints)");
+    c->add_option("--modes", a->modes, "override every case's mode count");
+    c->add_option("--cap", a->cap, "override the constrained interface-node cap");
     c->add_flag("--quiet", a->quiet, "no progress on stderr");
     c->callback([a, &rc] { rc = run_atlas(*a); });
 }

@@ -240,6 +240,47 @@ int run_tradeoff(const TradeArgs& a) {
                 }
             p.series.push_back(std::move(s));
         }
+        // Second version against the finest reference (dt/4): makes the time step a fair knob.
+        plot::Plot pf2 = p;
+        pf2.title = "tradeoff vs the dt/4 reference: " + C.name;
+        pf2.ylabel = "RMS node error vs dt/4 reference";
+        pf2.series.clear();
+        std::vector<double> bx, by;
+        std::vector<std::string> bl;
+        for (size_t ki = 0; ki < knobs.size(); ++ki) {
+            plot::Series s;
+            s.label = knobs[ki];
+            s.rgb = kColors[ki % 8];
+            s.marker = static_cast<int>(ki % 3);
+            for (const auto& r : rows)
+                if (r.knob == knobs[ki] && r.m.ok && r.m.rms_vs_fine > 0) {
+                    s.x.push_back(r.m.ms_per_frame);
+                    s.y.push_back(r.m.rms_vs_fine);
+                    bx.push_back(r.m.ms_per_frame);
+                    by.push_back(r.m.rms_vs_fine);
+                    std::string v = r.value.substr(0, r.value.find(' '));
+                    bl.push_back(r.knob == "baseline" ? "SCENE" : (r.knob.substr(0, 4) + " " + v));
+                }
+            pf2.series.push_back(std::move(s));
+        }
+        {
+            plot::Series f;
+            f.label = "pareto front";
+            f.rgb = 0x000000;
+            f.line = true;
+            f.marker = 3;
+            f.size = 6;
+            for (size_t i : plot::pareto_front(bx, by)) {
+                f.x.push_back(bx[i]);
+                f.y.push_back(by[i]);
+                f.point_labels.push_back(bl[i]);
+            }
+            pf2.series.push_back(std::move(f));
+        }
+        if (auto st = plot::write_png(pf2, stem + "_pareto_fine.png"); !st) {
+            std::cerr << "hybridmodal tradeoff: " << st.message() << "\n";
+            return 1;
+        }
         const auto front = plot::pareto_front(ax, ay);
         plot::Series pf;
         pf.label = "pareto front";
@@ -291,7 +332,7 @@ int run_tradeoff(const TradeArgs& a) {
             std::cerr << "hybridmodal tradeoff: " << st.message() << "\n";
             return 1;
         }
-        log("wrote " + stem + "_pareto.png, " + stem + "_modes.png");
+        log("wrote " + stem + "_pareto.png, _pareto_fine.png, _modes.png");
     }
     return 0;
 }

@@ -207,7 +207,7 @@ struct Axis {
                 for (int m = 2; m <= 9; ++m) {
                     const double v = m * d;
                     if (v < lo || v > hi) continue;
-                    if (decades <= 1 && (m == 2 || m == 5)) major.push_back(v);
+                    if (decades <= 2 && (m == 2 || m == 5)) major.push_back(v);
                     else if (every == 1) minor.push_back(v);
                 }
             }

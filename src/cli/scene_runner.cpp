@@ -384,6 +384,8 @@ Result<ReferenceRun> run_reference(const SceneCase& c, const std::vector<int32_t
 
     const int nd = 3 * static_cast<int>(drags.size());
     Eigen::MatrixXd Cinv;                      // inverse compliance of the dragged DOFs
+    bool refresh_compliance = true;
+    const double diag = metrics::bbox_diagonal(c.mesh.nodes);
     Eigen::VectorXd F = Eigen::VectorXd::Zero(nd);  // drag forces (kept from step to step)
     auto dragged = [&](const Eigen::VectorXd& x) {
         Eigen::VectorXd d(nd);
@@ -403,23 +405,11 @@ Result<ReferenceRun> run_reference(const SceneCase& c, const std::vector<int32_t
         if (o.extra_force) o.extra_force(s, t0, f);
         const auto c0 = Clock::now();
         if (nd > 0) {
+            // Newton on the drag force F: x_p(F) is affine in F within one linearly implicit step, with
+            // the compliance C = d x_p / d F. C is measured (3 extra trial solves per dragged node)
+            // at the first step and again whenever a step's update missed by more than half the
+            // trial miss (the compliance turns with the body: a stale C makes the update diverge).
             const Eigen::VectorXd x0 = ref.positions(), v0 = ref.velocity();
-            if (Cinv.size() == 0) {  // compliance of the dragged DOFs for the first step (linear in f)
-                Eigen::MatrixXd C(nd, nd);
-                if (auto st = ref.step(dt, f); !st) return st;
-                const Eigen::VectorXd base = dragged(ref.positions());
-                for (int j = 0; j < nd; ++j) {
-                    ref.set_state(x0, v0);
-                    Eigen::VectorXd fj = f;
-                    Eigen::VectorXd e = Eigen::VectorXd::Zero(nd);
-                    e[j] = 1.0;
-                    add_drag(fj, e);
-                    if (auto st = ref.step(dt, fj); !st) return st;
-                    C.col(j) = dragged(ref.positions()) - base;
-                }
-                ref.set_state(x0, v0);
-                Cinv = C.completeOrthogonalDecomposition().pseudoInverse();
-            }
             Eigen::VectorXd target(nd);
             for (size_t j = 0; j < drags.size(); ++j) target.segment<3>(3 * j) = eval_keys(drags[j].a->keys, t1);
             Eigen::VectorXd ft = f;
@@ -429,16 +419,44 @@ Result<ReferenceRun> run_reference(const SceneCase& c, const std::vector<int32_t
                 out.failure = "step " + std::to_string(s) + ": " + st.message();
                 break;
             }
-            F += Cinv * (target - dragged(ref.positions()));
+            const Eigen::VectorXd trial = dragged(ref.positions());
+            if (refresh_compliance) {
+                Eigen::MatrixXd C(nd, nd);
+                for (int j = 0; j < nd; ++j) {
+                    ref.set_state(x0, v0);
+                    Eigen::VectorXd fj = ft;
+                    Eigen::VectorXd e = Eigen::VectorXd::Zero(nd);
+                    e[j] = 1.0;
+                    add_drag(fj, e);
+                    if (auto st = ref.step(dt, fj); !st) return st;
+                    C.col(j) = dragged(ref.positions()) - trial;
+                }
+                Cinv = C.completeOrthogonalDecomposition().pseudoInverse();
+                refresh_compliance = false;
+                ++out.compliance_updates;
+            }
+            const Eigen::VectorXd miss = target - trial;
+            F += Cinv * miss;
             ref.set_state(x0, v0);
             add_drag(f, F);
-        }
-        const Status st = ref.step(dt, f);
-        out.step_ms.push_back(ms_since(c0));
-        if (!st) {
-            out.finite = false;
-            out.failure = "step " + std::to_string(s) + ": " + st.message();
-            break;
+            const Status st2 = ref.step(dt, f);
+            out.step_ms.push_back(ms_since(c0));
+            if (!st2) {
+                out.finite = false;
+                out.failure = "step " + std::to_string(s) + ": " + st2.message();
+                break;
+            }
+            const double after = (target - dragged(ref.positions())).norm();
+            if (after > 0.5 * miss.norm() && miss.norm() > 1e-9 * diag) refresh_compliance = true;
+            out.max_drag_miss = std::max(out.max_drag_miss, after / diag);
+        } else {
+            const Status st = ref.step(dt, f);
+            out.step_ms.push_back(ms_since(c0));
+            if (!st) {
+                out.finite = false;
+                out.failure = "step " + std::to_string(s) + ": " + st.message();
+                break;
+            }
         }
         if (o.post_step) o.post_step(ref, s, t1);
         if (!ref.positions().allFinite()) {

@@ -116,6 +116,8 @@ struct ReferenceRun {
     bool finite = true;
     std::string failure;
     int drags = 0, orients_skipped = 0;
+    int compliance_updates = 0;     ///< drag compliance measurements (3 trial solves per dragged node each)
+    double max_drag_miss = 0;       ///< max |x_p - target| after a step / bbox diagonal
 };
 
 /// Options for the reference run.

@@ -27,7 +27,7 @@ struct SchurCache {
     Integrator integrator = Integrator::BackwardEuler;
     Eigen::VectorXd Ainv;                  ///< diag of A^-1
     Eigen::MatrixXd GbAinv;                ///< G_b A^-1 (r x Q)
-    Eigen::LLT<Eigen::MatrixXd> Sbb;       ///< factor of S_bb
+    Eigen::LLT<Eigen::MatrixXd> Sbb{Eigen::MatrixXd(0, 0)};  ///< factor of S_bb (initialised: Body is copied)
     bool valid = false;
 };
 

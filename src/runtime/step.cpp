@@ -253,9 +253,9 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
             F.V = Rt * V1;
             F.L = Rt * (m.frame_inertia * W1);
             F.p += h * F.V;
-            F.R = (F.R * Eigen::Quaterniond(Eigen::AngleAxisd(h * W1.norm(), W1.norm() > 0 ? Eigen::Vector3d(W1.normalized())
-                                                                                           : Eigen::Vector3d::UnitX())))
-                      .normalized();
+            // The KKT solve gave the momenta after the constraint and external impulses;
+            // rotate with the exact torque-free flow of those momenta (as in free flight).
+            free_rotor(F, h);
         } else {
             // Free flight: symplectic Euler for the centre of mass, kick-rotate-kick for the rotation.
             const Eigen::Vector3d Fw = Rt * F_l, tw = Rt * tau_l;
@@ -270,6 +270,27 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
     }
     b.q = q1;
     b.v = v1;
+    if (frame_in_kkt) {
+        // Post-stabilisation: the rotation update R1 = R0 exp(h w1) drifts hard position
+        // constraints by O(h^2 w^2 r) (the rows are linear in the rotation). Shift the frame
+        // by the least-squares translation that removes that drift; velocities untouched,
+        // so the correction injects no energy.
+        Eigen::Vector3d shift = Eigen::Vector3d::Zero();
+        int count = 0;
+        for (const Manip* c : manips) {
+            if (c->kind != Manip::Kind::Position || c->stiffness > 0) continue;
+            const auto& R = m.regions[c->region];
+            const Eigen::VectorXd qr = b.q.segment(R.offset, R.modes());
+            Eigen::Vector3d u = R.phi.middleRows(3 * c->local, 3) * qr;
+            if (b.desc.warping && R.modes()) u = warp::apply_W<double>(Eigen::Vector3d(R.psi.middleRows(3 * c->local, 3) * qr), u);
+            shift += c->target - b.desc.transform * (m.rest_positions[c->node] + u);
+            ++count;
+        }
+        if (count > 0) {
+            b.frame.p += shift / count;
+            sync_transform(b);
+        }
+    }
     b.last_residual = residual;
     b.last_free_dofs = std::max(0, free);
     b.last_active = static_cast<int>(manips.size());

@@ -1,0 +1,136 @@
+// Automatic settings (src/cli/auto_settings.*): the chosen setting, re-run
+// from scratch, meets the error budget it was given, on a scene no other test
+// tuned (a squat 0.6 x 0.15 x 0.1 m box of a stiffer, lighter material than the
+// bar scenes, gravity plus a short sideways push on its free end).
+//
+// The CLI sources are not in a library, so this test compiles the two files
+// it needs into itself (they do not depend on CLI11).
+#include <doctest/doctest.h>
+
+#include "cli/scene_runner.cpp"   // NOLINT(bugprone-suspicious-include)
+#include "cli/auto_settings.cpp"  // NOLINT(bugprone-suspicious-include)
+#include "test_util.hpp"
+
+using namespace hm;
+using namespace hm::cli;
+
+namespace {
+
+SceneCase squat_box() {
+    TetMesh mesh = hmtest::box_mesh(10, 3, 2, 0.6, 0.15, 0.1);
+    SceneDesc s = hmtest::one_region_scene(3e5, 0.35, 800, 20);
+    s.anchors.push_back({Eigen::Vector3d(-1e-6, -1, -1), Eigen::Vector3d(1e-6, 1, 1)});
+    s.simulation.dt = 1.0 / 60.0;
+    s.simulation.alpha = 0.2;
+    ActionDesc push;
+    push.type = ActionDesc::Type::Force;
+    push.box = {Eigen::Vector3d(0.6 - 1e-6, -1, -1), Eigen::Vector3d(1, 1, 1)};
+    push.force = Eigen::Vector3d(0, -0.2, 0.6);  // per node (12 nodes on the end face)
+    push.start = 0.0;
+    push.end = 0.3;
+    s.actions.push_back(push);
+    return SceneCase::from_memory(s, mesh, "squat_box");
+}
+
+// Bakes and runs the chosen knobs from scratch and compares with a fresh reference.
+double rerun_error(const SceneCase& c, const Knobs& k, int frames) {
+    auto base = bake_case(c, Knobs{}, nullptr);
+    REQUIRE_MESSAGE(base.is_ok(), base.message());
+    auto model = bake_case(c, k, base->get());
+    REQUIRE_MESSAGE(model.is_ok(), model.message());
+    RunOptions o;
+    o.frames = frames;
+    auto run = run_reduced(c, *model, k, o);
+    REQUIRE_MESSAGE(run.is_ok(), run.message());
+    REQUIRE(run->finite);
+    ReferenceOptions ro;
+    ro.frames = frames;
+    auto ref = run_reference(c, (*model)->tet_region, ro);
+    REQUIRE_MESSAGE(ref.is_ok(), ref.message());
+    REQUIRE(ref->finite);
+    auto cmp = compare(**model, *run, *ref, tip_node(**model));
+    REQUIRE_MESSAGE(cmp.is_ok(), cmp.message());
+    return cmp->rms_mean;
+}
+
+}  // namespace
+
+TEST_CASE("auto settings: the chosen mode count, re-run from scratch, meets the error budget; one fewer does not") {
+    const SceneCase c = squat_box();
+    const int frames = 60;
+    AutoOptions o;
+    o.frames = frames;
+    o.timing_reps = 1;
+    // Budgets inside the measured range (10 modes ~1.1e-3, 40 modes ~ 0.6e-3 of the diagonal on this scene).
+    for (double budget : {2e-3, 8e-4}) {
+        AutoBudget b;
+        b.error = budget;
+        auto ch = choose_settings(c, b, o);
+        REQUIRE_MESSAGE(ch.is_ok(), ch.message());
+        MESSAGE("budget " << budget << ": " << ch->modes << " modes, path "
+                          << (ch->path == EmbeddingPath::Direct ? "direct" : "through_nodes") << ", measured RMS "
+                          << ch->rms << ", " << ch->ms << " ms/frame, " << ch->wasted_modes
+                          << " modes above the time step's resolution");
+        REQUIRE(ch->budget_met);
+        CHECK(ch->rms <= budget);
+        const double again = rerun_error(c, ch->knobs, frames);
+        CHECK(again <= budget);
+        CHECK(again == doctest::Approx(ch->rms).epsilon(1e-9));  // deterministic
+        if (ch->modes > 1) {
+            Knobs fewer = ch->knobs;
+            fewer.modes = ch->modes - 1;
+            CHECK(rerun_error(c, fewer, frames) > budget);  // the smallest that meets it
+        }
+    }
+}
+
+TEST_CASE("auto settings: an unreachable error budget is reported, not faked") {
+    const SceneCase c = squat_box();
+    AutoOptions o;
+    o.frames = 30;
+    o.timing_reps = 1;
+    o.tune_path = false;
+    AutoBudget b;
+    b.error = 1e-9;
+    auto ch = choose_settings(c, b, o);
+    REQUIRE(ch.is_ok());
+    CHECK_FALSE(ch->budget_met);
+    CHECK_FALSE(ch->notes.empty());
+    CHECK(ch->rms > 1e-9);
+}
+
+TEST_CASE("auto settings: a generous frame budget keeps the most modes, an impossible one says so") {
+    const SceneCase c = squat_box();
+    AutoOptions o;
+    o.frames = 20;
+    o.timing_reps = 1;
+    o.sweep = {5, 20};
+    o.tune_path = false;
+    AutoBudget b;
+    b.frame_ms = 1e4;
+    auto ch = choose_settings(c, b, o);
+    REQUIRE(ch.is_ok());
+    CHECK(ch->budget_met);
+    CHECK(ch->ms <= 1e4);
+    b.frame_ms = 1e-9;
+    auto none = choose_settings(c, b, o);
+    REQUIRE(none.is_ok());
+    CHECK_FALSE(none->budget_met);
+}
+
+TEST_CASE("auto settings: modes with omega dt > 2 are counted as unresolved by the time step") {
+    const SceneCase c = squat_box();
+    auto m = bake_case(c, Knobs{}, nullptr);
+    REQUIRE(m.is_ok());
+    const auto& R = (*m)->regions[0];
+    for (double dt : {1e-4, 1.0 / 60.0, 0.5}) {
+        const auto res = mode_resolution(**m, dt);
+        REQUIRE(res.size() == 1);
+        int expect = 0;
+        for (int i = 0; i < R.modes(); ++i) expect += std::sqrt(std::max(0.0, R.eigenvalues[i])) * dt <= 2.0;
+        CHECK(res[0].resolved == expect);
+        CHECK(res[0].modes == R.modes());
+    }
+    CHECK(mode_resolution(**m, 1e-6)[0].resolved == R.modes());  // tiny step: all resolved
+    CHECK(mode_resolution(**m, 10.0)[0].resolved == 0);          // huge step: none
+}
