@@ -52,7 +52,7 @@ if(HM_WITH_VULKAN)
   hm_embed_shaders(hybridmodal "${HM_SHADERS}")
   file(GLOB HM_VK_SOURCES CONFIGURE_DEPENDS src/backend/vulkan/*.cpp)
   target_sources(hybridmodal PRIVATE ${HM_VK_SOURCES})
-  target_link_libraries(hybridmodal PRIVATE Vulkan::Vulkan)
+  target_link_libraries(hybridmodal PRIVATE Vulkan::Vulkan ${CMAKE_DL_LIBS})  # dlopen of the loader
   target_compile_definitions(hybridmodal PUBLIC HM_HAS_VULKAN=1)
 endif()
 

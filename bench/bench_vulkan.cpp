@@ -5,8 +5,9 @@
 // Builds a synthetic hybrid model (grid of Kuhn tets, a deformable region with
 // K modes and a rigid one, render mesh = the tet boundary, subdivided once and
 // embedded barycentrically), then for 1 / 16 / 256 bodies and every
-// (basis layout x arithmetic precision x normals) reports the time per
-// reconstruct (submit + wait), vertices/s, and the bytes the passes move
+// (basis layout x arithmetic precision x normals: none / recomputed / rotated
+// rest normals) reports the best time per reconstruct (submit + wait) of N,
+// vertices/s, and the bytes the passes move
 // against the device's measured buffer-copy bandwidth (vkCmdCopyBuffer of
 // 64 MiB). The CPU backend is timed on the same batches for reference.
 // The device is created here (the loader's vkCreateDevice) and adopted, the
@@ -280,8 +281,9 @@ struct Device {
     }
 };
 
-/// Bytes the three passes read + write for one reconstruct (every access counted
-/// once, as a memory system without cache reuse would see it).
+/// Bytes the three passes read + write for one reconstruct, every access counted
+/// (no cache reuse: the basis is counted once per body, so a model whose basis
+/// stays in cache can exceed the copy bandwidth). Rotated normals are not counted.
 double bytes_moved(const hm::Model& m, int bodies, bool normals) {
     double per_body = 0;
     for (const auto& R : m.regions) per_body += R.local_nodes() * (R.modes() * 24.0 + 32.0 + 4.0 * R.modes() + 16.0);
@@ -339,18 +341,21 @@ int main(int argc, char** argv) {
                 T[12 * b + 4 * r + 3] = 3.0 * N(rng);
             }
         }
-        for (bool normals : {false, true}) {
+        for (int normals : {0, 1, 2}) {  // none, recomputed, rotated rest normals
             hm::ReconstructBatch batch;
             batch.model = &m;
             batch.bodies = bodies;
             batch.q = q.data();
             batch.transforms = T.data();
-            batch.normals = normals;
+            batch.normals = normals != 0;
             hm::HostVertices out;
-            auto t0 = Clock::now();
-            const int cpu_reps = bodies >= 256 ? 1 : reps;
-            for (int r = 0; r < cpu_reps; ++r) cpu->reconstruct(batch, &out);
-            const double cpu_ms = 1e3 * seconds_since(t0) / cpu_reps;
+            double cpu_ms = 1e300;
+            for (int r = 0; r < (bodies >= 256 ? 2 : reps); ++r) {
+                q[0] += 1e-9;  // a new state every frame (defeats the CPU backend's same-q cache)
+                const auto t0 = Clock::now();
+                cpu->reconstruct(batch, &out);
+                cpu_ms = std::min(cpu_ms, 1e3 * seconds_since(t0));
+            }
             for (int layout : {1, 2})
                 for (auto prec : {hm::VulkanPrecision::Float, hm::VulkanPrecision::Double}) {
                     if (prec == hm::VulkanPrecision::Double && !dev.fp64) continue;
@@ -365,22 +370,28 @@ int main(int argc, char** argv) {
                     hm::VulkanBackendDesc desc;
                     desc.basis_layout = layout;
                     desc.precision = prec;
+                    desc.rotate_rest_normals = normals == 2;
                     auto vk = hm::adopt_vulkan_device(ext, desc);
                     if (!vk) {
                         std::fprintf(stderr, "%s\n", vk.message().c_str());
                         return 1;
                     }
                     if (!vk.value()->reconstruct(batch, nullptr) || !vk.value()->wait_idle()) return 1;  // upload + warm-up
-                    t0 = Clock::now();
-                    for (int r = 0; r < reps; ++r) vk.value()->reconstruct(batch, nullptr);
-                    vk.value()->wait_idle();
-                    const double s = seconds_since(t0) / reps;
+                    double s = 1e300;  // best of `reps` (the machine may be shared)
+                    for (int r = 0; r < reps; ++r) {
+                        q[0] += 1e-9;
+                        const auto t0 = Clock::now();
+                        vk.value()->reconstruct(batch, nullptr);
+                        vk.value()->wait_idle();
+                        s = std::min(s, seconds_since(t0));
+                    }
                     const double verts = static_cast<double>(bodies) * m.render.rest.size();
-                    const double gbs = bytes_moved(m, bodies, normals) / s * 1e-9;
+                    const double gbs = bytes_moved(m, bodies, normals == 1) / s * 1e-9;
                     std::printf("%7d %-13s %-6s %-7s %10.3f %12.3e %10.2f %8.0f%% %10.3f\n", bodies,
                                 layout == 1 ? "vertex-major" : "mode-major",
-                                prec == hm::VulkanPrecision::Double ? "fp64" : "fp32", normals ? "yes" : "no", 1e3 * s,
-                                verts / s, gbs, 100.0 * gbs / (bw * 1e-9), cpu_ms);
+                                prec == hm::VulkanPrecision::Double ? "fp64" : "fp32",
+                                normals == 0 ? "no" : (normals == 1 ? "recomp" : "rotate"), 1e3 * s, verts / s, gbs,
+                                100.0 * gbs / (bw * 1e-9), cpu_ms);
                 }
         }
     }

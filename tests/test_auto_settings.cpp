@@ -1,7 +1,8 @@
 // Automatic settings (src/cli/auto_settings.*): the chosen setting, re-run
 // from scratch, meets the error budget it was given, on a scene no other test
 // tuned (a squat 0.6 x 0.15 x 0.1 m box of a stiffer, lighter material than the
-// bar scenes, gravity plus a short sideways push on its free end).
+// bar scenes, E 3 MPa, nu 0.35, rho 800, gravity plus a short sideways push on its
+// free end; the end moves ~3 cm, so the mode count, not warping, sets the error).
 //
 // The CLI sources are not in a library, so this test compiles the two files
 // it needs into itself (they do not depend on CLI11).
@@ -18,7 +19,7 @@ namespace {
 
 SceneCase squat_box() {
     TetMesh mesh = hmtest::box_mesh(10, 3, 2, 0.6, 0.15, 0.1);
-    SceneDesc s = hmtest::one_region_scene(3e5, 0.35, 800, 20);
+    SceneDesc s = hmtest::one_region_scene(3e6, 0.35, 800, 20);
     s.anchors.push_back({Eigen::Vector3d(-1e-6, -1, -1), Eigen::Vector3d(1e-6, 1, 1)});
     s.simulation.dt = 1.0 / 60.0;
     s.simulation.alpha = 0.2;
@@ -61,14 +62,14 @@ TEST_CASE("auto settings: the chosen mode count, re-run from scratch, meets the 
     AutoOptions o;
     o.frames = frames;
     o.timing_reps = 1;
-    // Budgets inside the measured range (10 modes ~1.1e-3, 40 modes ~ 0.6e-3 of the diagonal on this scene).
-    for (double budget : {2e-3, 8e-4}) {
+    // Budgets inside the measured range: RMS 3.4e-4 (2-3 modes), 1.4e-4 (5), 5.0e-5 (8), floor 4.8e-5 (20+).
+    for (double budget : {2e-4, 6e-5}) {
         AutoBudget b;
         b.error = budget;
         auto ch = choose_settings(c, b, o);
         REQUIRE_MESSAGE(ch.is_ok(), ch.message());
-        MESSAGE("budget " << budget << ": " << ch->modes << " modes, path "
-                          << (ch->path == EmbeddingPath::Direct ? "direct" : "through_nodes") << ", measured RMS "
+        const std::string path = ch->path == EmbeddingPath::Direct ? "direct" : "through_nodes";
+        MESSAGE("budget " << budget << ": " << ch->modes << " modes, path " << path << ", measured RMS "
                           << ch->rms << ", " << ch->ms << " ms/frame, " << ch->wasted_modes
                           << " modes above the time step's resolution");
         REQUIRE(ch->budget_met);

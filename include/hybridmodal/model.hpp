@@ -37,6 +37,13 @@ struct RegionModel {
     double mass = 0;                 ///< [kg]
     Eigen::Vector3d center_of_mass = Eigen::Vector3d::Zero();  ///< [m]
     Eigen::Matrix3d inertia = Eigen::Matrix3d::Zero();         ///< about the centre of mass [kg m^2]
+    /// Derived: float copy of the basis, interleaved per node for one streaming pass:
+    /// rows 6i..6i+2 = Phi_i, rows 6i+3..6i+5 = Psi_i (6n x k). Used by the CPU
+    /// reconstruction and the force projection's rotations (half the bytes of double).
+    Eigen::MatrixXf basis_f;
+    /// Derived: sum_i m_i Phi_i^T (k x 3): the projection of a uniform acceleration a
+    /// (gravity without warping) is mass_phi * a.
+    Eigen::MatrixXd mass_phi;
     int offset = 0;                  ///< first reduced coordinate of this region in a body's q (derived)
     int copy_offset = 0;             ///< first node copy of this region (derived); copy = copy_offset + local
 
@@ -135,6 +142,7 @@ struct Model {
     std::vector<int32_t> copy_region;            ///< region of each copy
     std::vector<int32_t> copy_local;             ///< local index of each copy
     int total_copies = 0;
+    uint64_t instance_id = 0;  ///< unique per finalize() in this process (cache keys)
     std::vector<std::array<int32_t, 3>> boundary_triangles;  ///< tet-mesh boundary, input nodes, outward
 };
 

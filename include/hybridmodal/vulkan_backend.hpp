@@ -59,9 +59,9 @@ Result<std::vector<VulkanDeviceInfo>> list_vulkan_devices();
 
 /// Shader arithmetic. Storage (basis, q, outputs) is float either way.
 enum class VulkanPrecision : uint8_t {
-    Auto = 0,    ///< Double where the device has shaderFloat64, else Float
-    Float = 1,   ///< float arithmetic: fastest; positions ~1e-6 of the bbox, normals up to ~5e-5 off the CPU's
-    Double = 2,  ///< double arithmetic on the float data: normals ~1e-6 off the CPU's; falls back to Float
+    Auto = 0,    ///< Double on CPU devices (lavapipe) with shaderFloat64, Float on GPUs
+    Float = 1,   ///< float arithmetic: fastest; positions ~1e-6 of the bbox, normals ~1e-5 (worst seen 7.4e-6)
+    Double = 2,  ///< double arithmetic on the float data: normals ~1e-6 off a double reference; falls back to Float
                  ///< (see double_precision()) when the device lacks shaderFloat64
 };
 
@@ -74,8 +74,9 @@ struct VulkanBackendDesc {
     /// Index into list_vulkan_devices(); -1 = auto: the first discrete GPU, else
     /// the first device with a compute queue (Vulkan >= 1.2).
     int device_index = -1;
-    /// Basis layout in device memory: 0 = auto (vertex-major on CPU/integrated
-    /// devices, mode-major on discrete GPUs), 1 = vertex-major, 2 = mode-major.
+    /// Basis layout in device memory: 0 = auto (vertex-major on CPU devices such as
+    /// lavapipe, where it measured faster; mode-major on GPUs, for coalescing),
+    /// 1 = vertex-major, 2 = mode-major. docs/VULKAN.md has the measurements.
     int basis_layout = 0;
     /// Normals: false (default) = area-weighted from the deformed triangles, the
     /// CPU backend's definition; true = rest normals rotated by R(w) (cheaper,

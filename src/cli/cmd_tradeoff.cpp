@@ -21,7 +21,7 @@ namespace hm::cli {
 namespace {
 
 struct TradeArgs {
-    std::string scene, json, png_dir;
+    std::string scene, json, png_dir, replot;
     int frames = 120;
     int reps = 3;
     std::vector<int> modes{5, 10, 20, 40, 80};
@@ -70,7 +70,168 @@ nlohmann::json row_json(const Row& r) {
 
 const uint32_t kColors[] = {0x1f77b4, 0xd62728, 0x2ca02c, 0x9467bd, 0xff7f0e, 0x8c564b, 0xe377c2, 0x17becf};
 
+// A number of a row; NaN where the JSON holds null (inf and NaN are written as null).
+double num(const nlohmann::json& r, const std::string& key) {
+    const auto it = r.find(key);
+    return it != r.end() && it->is_number() ? it->get<double>() : NAN;
+}
+
+// Error ceiling of the plots: settings that blew up (error > 1 diagonal) are listed in a note instead.
+constexpr double kPlotCeiling = 1.0;
+
+std::string short_label(const std::string& knob, const std::string& value) {
+    if (knob == "baseline") return "SCENE";
+    const std::string v = value.substr(0, value.find(' '));
+    if (knob == "modes_default_cap") return "K" + v + " DEF CAP";
+    if (knob == "constrained_nodes") return "CAP " + v;
+    return knob.substr(0, 4) + " " + v;
+}
+
+// Pareto plot of `key` (rms_mean or rms_vs_finest_reference) against ms per frame.
+plot::Plot pareto_plot(const nlohmann::json& j, const std::string& key, const std::string& title, const std::string& ylabel,
+                       const std::string& note) {
+    plot::Plot p;
+    p.title = title;
+    p.xlabel = "ms per frame (step + reconstruction)";
+    p.ylabel = ylabel;
+    p.logx = p.logy = true;
+    p.notes.push_back(note);
+    std::vector<std::string> knobs;
+    for (const auto& r : j["rows"])
+        if (std::find(knobs.begin(), knobs.end(), r["knob"].get<std::string>()) == knobs.end()) knobs.push_back(r["knob"]);
+    std::vector<double> ax, ay;
+    std::vector<std::string> al, off;
+    for (size_t ki = 0; ki < knobs.size(); ++ki) {
+        plot::Series s;
+        s.label = knobs[ki];
+        s.rgb = kColors[ki % 8];
+        s.marker = static_cast<int>(ki % 3);
+        for (const auto& r : j["rows"]) {
+            if (r["knob"] != knobs[ki]) continue;
+            const double e = num(r, key), ms = num(r, "ms_per_frame");
+            if (!r["ok"].get<bool>() || !(e > 0)) continue;
+            if (e > kPlotCeiling || !std::isfinite(e)) {
+                off.push_back(short_label(r["knob"], r["value"]));
+                continue;
+            }
+            s.x.push_back(ms);
+            s.y.push_back(e);
+            ax.push_back(ms);
+            ay.push_back(e);
+            al.push_back(short_label(r["knob"], r["value"]));
+        }
+        p.series.push_back(std::move(s));
+    }
+    plot::Series pf;
+    pf.label = "pareto front";
+    pf.rgb = 0x000000;
+    pf.line = true;
+    pf.marker = 3;
+    pf.size = 6;
+    for (size_t i : plot::pareto_front(ax, ay)) {
+        pf.x.push_back(ax[i]);
+        pf.y.push_back(ay[i]);
+        pf.point_labels.push_back(al[i]);
+    }
+    p.series.push_back(std::move(pf));
+    if (!off.empty()) {
+        std::string o = "off scale (error > 1 diagonal):";
+        for (const auto& x : off) o += " " + x + ";";
+        p.notes.push_back(o);
+    }
+    return p;
+}
+
+Status write_plots(const nlohmann::json& j, const std::string& dir) {
+    std::filesystem::create_directories(dir);
+    const std::string name = j["name"];
+    const std::string stem = (std::filesystem::path(dir) / ("tradeoff_" + name)).string();
+    const std::string size = std::to_string(j["nodes"].get<int>()) + " nodes, " + std::to_string(j["tets"].get<int>()) +
+                             " tets, " + std::to_string(j["frames"].get<int>()) + " frames";
+    auto p = pareto_plot(j, "rms_mean", "tradeoff: " + name, "RMS node error / bbox diagonal",
+                         size + ", vs co-rotational FEM at the same dt");
+    if (auto st = plot::write_png(p, stem + "_pareto.png"); !st) return st;
+    auto p2 = pareto_plot(j, "rms_vs_finest_reference", "tradeoff vs the dt/4 reference: " + name,
+                          "RMS node error vs dt/4 reference", size + ", vs co-rotational FEM at dt/4 (sampled at each run's steps)");
+    if (auto st = plot::write_png(p2, stem + "_pareto_fine.png"); !st) return st;
+
+    plot::Plot q;
+    q.title = "error vs modes: " + name;
+    q.xlabel = "modes kept (deformable)";
+    q.ylabel = "error / bbox diagonal";
+    q.logx = q.logy = true;
+    q.notes.push_back("labels: ms per frame");
+    plot::Series rm, mx, tip, rd;
+    rm.label = "RMS mean";
+    rm.line = true;
+    rm.rgb = kColors[0];
+    mx.label = "worst node";
+    mx.line = true;
+    mx.rgb = kColors[1];
+    mx.marker = 1;
+    tip.label = "tip";
+    tip.line = true;
+    tip.rgb = kColors[2];
+    tip.marker = 2;
+    rd.label = "RMS mean, default cap";
+    rd.line = true;
+    rd.rgb = kColors[3];
+    rd.marker = 3;
+    int locked = 0;
+    std::string off;
+    for (const auto& r : j["rows"]) {
+        const std::string knob = r["knob"];
+        if ((knob != "modes" && knob != "modes_default_cap") || !r["ok"].get<bool>()) continue;
+        if (r["free_dofs"].get<int>() == 0) ++locked;
+        const double k = num(r, "deformable_modes"), e = num(r, "rms_mean");
+        if (!(e <= kPlotCeiling)) {
+            off += " " + short_label(knob, r["value"]) + ";";
+            continue;
+        }
+        if (knob == "modes_default_cap") {
+            rd.x.push_back(k), rd.y.push_back(e);
+            continue;
+        }
+        rm.x.push_back(k), rm.y.push_back(e);
+        mx.x.push_back(k), mx.y.push_back(num(r, "max_node_error"));
+        tip.x.push_back(k), tip.y.push_back(num(r, "tip_error"));
+        rm.point_labels.push_back(fmt(num(r, "ms_per_frame"), 2) + " MS");
+    }
+    q.series = {rm, mx, tip};
+    if (!rd.x.empty()) {
+        q.series.push_back(rd);
+        q.notes.push_back("scene's cap " + std::to_string(j["scene_max_constrained_nodes"].get<int>()) +
+                          " unless 'default cap' (round(0.55 k / 6) per interface piece)");
+    }
+    if (locked) q.notes.push_back(std::to_string(locked) + " point(s) with 0 free DOFs: the boundary rows take every mode");
+    if (!off.empty()) q.notes.push_back("off scale (RMS > 1 diagonal):" + off);
+    for (const auto& r : j["rows"])
+        if (r["knob"] == "warping" && r["value"] == "off" && r["ok"].get<bool>())
+            q.hlines.push_back({num(r, "rms_mean"), "RMS, warping off (scene modes)", 0x888888});
+    return plot::write_png(q, stem + "_modes.png");
+}
+
+int replot(const std::string& json_path, const std::string& dir) {
+    std::ifstream f(json_path);
+    if (!f) {
+        std::cerr << "hybridmodal tradeoff: cannot read " << json_path << "\n";
+        return 1;
+    }
+    try {
+        const auto j = nlohmann::json::parse(f);
+        if (auto st = write_plots(j, dir); !st) {
+            std::cerr << "hybridmodal tradeoff: " << st.message() << "\n";
+            return 1;
+        }
+    } catch (const std::exception& e) {
+        std::cerr << "hybridmodal tradeoff: " << json_path << ": " << e.what() << "\n";
+        return 1;
+    }
+    return 0;
+}
+
 int run_tradeoff(const TradeArgs& a) {
+    if (!a.replot.empty()) return replot(a.replot, a.png_dir.empty() ? "." : a.png_dir);
     auto log = [&](const std::string& s) {
         if (!a.quiet) std::cerr << "[tradeoff] " << s << "\n";
     };
@@ -114,6 +275,18 @@ int run_tradeoff(const TradeArgs& a) {
         kn.modes = kk;
         add("modes", std::to_string(kk), kn);
     }
+    // With interfaces and a fixed cap in the scene, the same sweep with the bake's default cap (follows k).
+    if (!base.interfaces.empty() && S.max_constrained_nodes >= 0) {
+        seen.clear();
+        for (int k : a.modes) {
+            const int kk = std::min(k, max_free);
+            if (kk <= 0 || !seen.insert(kk).second) continue;
+            Knobs kn;
+            kn.modes = kk;
+            kn.constrained_cap = -1;
+            add("modes_default_cap", std::to_string(kk) + " (cap " + std::to_string(default_constrained_cap(kk)) + ")", kn);
+        }
+    }
     for (double s : {0.25, 0.5, 1.0, 2.0}) {
         Knobs kn;
         kn.dt_scale = s;
@@ -152,10 +325,16 @@ int run_tradeoff(const TradeArgs& a) {
     {
         int drags = 0, orients = 0;
         for (const auto& act : S.actions) drags += act.type == ActionDesc::Type::Drag, orients += act.type == ActionDesc::Type::Orient;
-        if (drags)
-            notes.push_back(std::to_string(drags) +
-                            " drag action(s): in the reference the dragged node is held on its target by a point force "
-                            "solved each step from the reference's compliance (2 reference solves per step)");
+        if (drags) {
+            std::ostringstream d;
+            d << drags << " drag action(s): in the reference the dragged node is held on its target by a point force "
+                 "solved each step from the reference's compliance (2 reference solves per step, the compliance "
+                 "re-measured when it went stale)";
+            if (ref1)
+                d << "; at the scene's dt: " << (*ref1)->compliance_updates << " compliance measurements, max miss "
+                  << fmt((*ref1)->max_drag_miss) << " of the diagonal";
+            notes.push_back(d.str());
+        }
         if (orients)
             notes.push_back(std::to_string(orients) +
                             " orient action(s): NOT applied in the reference; errors compare a reduced run with the orient "
@@ -184,22 +363,25 @@ int run_tradeoff(const TradeArgs& a) {
                   << fmt(m.run.max_abs_volume_change) << " | "
                   << (m.cmp.render_rms_mean >= 0 ? fmt(m.cmp.render_rms_mean) : std::string("-")) << " | "
                   << (m.rms_vs_fine >= 0 ? fmt(m.rms_vs_fine) : std::string("-")) << " |"
-                  << (m.ok ? "" : " FAILED: " + m.error) << "\n";
+                  << (m.ok ? "" : " FAILED: " + m.error)
+                  << (m.free_dofs == 0 ? " no free DOF left by the boundary rows (cap too high for these modes)" : "") << "\n";
     }
 
     // ---- JSON ----
+    nlohmann::json j;
+    j["scene"] = a.scene;
+    j["name"] = C.name;
+    j["frames"] = a.frames;
+    j["dt"] = S.simulation.dt;
+    j["nodes"] = base.rest_positions.size();
+    j["tets"] = base.tets.size();
+    j["bbox_diagonal"] = base.bbox_diagonal;
+    j["scene_max_constrained_nodes"] = S.max_constrained_nodes;
+    j["notes"] = notes;
+    if (ref1) j["reference_ms_per_step"] = (*ref1)->median_step_ms;
+    j["rows"] = nlohmann::json::array();
+    for (const auto& r : rows) j["rows"].push_back(row_json(r));
     if (!a.json.empty()) {
-        nlohmann::json j;
-        j["scene"] = a.scene;
-        j["frames"] = a.frames;
-        j["dt"] = S.simulation.dt;
-        j["nodes"] = base.rest_positions.size();
-        j["tets"] = base.tets.size();
-        j["bbox_diagonal"] = base.bbox_diagonal;
-        j["notes"] = notes;
-        if (ref1) j["reference_ms_per_step"] = (*ref1)->median_step_ms;
-        j["rows"] = nlohmann::json::array();
-        for (const auto& r : rows) j["rows"].push_back(row_json(r));
         std::ofstream f(a.json);
         if (!f) {
             std::cerr << "hybridmodal tradeoff: cannot write " << a.json << "\n";
@@ -207,132 +389,12 @@ int run_tradeoff(const TradeArgs& a) {
         }
         f << j.dump(2) << "\n";
     }
-
-    // ---- plots ----
     if (!a.png_dir.empty()) {
-        std::filesystem::create_directories(a.png_dir);
-        const std::string stem = (std::filesystem::path(a.png_dir) / ("tradeoff_" + C.name)).string();
-        plot::Plot p;
-        p.title = "tradeoff: " + C.name;
-        p.xlabel = "ms per frame (step + reconstruction)";
-        p.ylabel = "RMS node error / bbox diagonal";
-        p.logx = p.logy = true;
-        p.notes.push_back(std::to_string(base.rest_positions.size()) + " nodes, " + std::to_string(base.tets.size()) +
-                          " tets, " + std::to_string(a.frames) + " frames, vs co-rotational FEM at the same dt");
-        std::vector<std::string> knobs;
-        for (const auto& r : rows)
-            if (std::find(knobs.begin(), knobs.end(), r.knob) == knobs.end()) knobs.push_back(r.knob);
-        std::vector<double> ax, ay;
-        std::vector<std::string> al;
-        for (size_t ki = 0; ki < knobs.size(); ++ki) {
-            plot::Series s;
-            s.label = knobs[ki];
-            s.rgb = kColors[ki % 8];
-            s.marker = static_cast<int>(ki % 3);
-            for (const auto& r : rows)
-                if (r.knob == knobs[ki] && r.m.ok && r.m.cmp.rms_mean > 0) {
-                    s.x.push_back(r.m.ms_per_frame);
-                    s.y.push_back(r.m.cmp.rms_mean);
-                    ax.push_back(r.m.ms_per_frame);
-                    ay.push_back(r.m.cmp.rms_mean);
-                    std::string v = r.value.substr(0, r.value.find(' '));
-                    al.push_back(r.knob == "baseline" ? "SCENE" : (r.knob.substr(0, 4) + " " + v));
-                }
-            p.series.push_back(std::move(s));
-        }
-        // Second version against the finest reference (dt/4): makes the time step a fair knob.
-        plot::Plot pf2 = p;
-        pf2.title = "tradeoff vs the dt/4 reference: " + C.name;
-        pf2.ylabel = "RMS node error vs dt/4 reference";
-        pf2.series.clear();
-        std::vector<double> bx, by;
-        std::vector<std::string> bl;
-        for (size_t ki = 0; ki < knobs.size(); ++ki) {
-            plot::Series s;
-            s.label = knobs[ki];
-            s.rgb = kColors[ki % 8];
-            s.marker = static_cast<int>(ki % 3);
-            for (const auto& r : rows)
-                if (r.knob == knobs[ki] && r.m.ok && r.m.rms_vs_fine > 0) {
-                    s.x.push_back(r.m.ms_per_frame);
-                    s.y.push_back(r.m.rms_vs_fine);
-                    bx.push_back(r.m.ms_per_frame);
-                    by.push_back(r.m.rms_vs_fine);
-                    std::string v = r.value.substr(0, r.value.find(' '));
-                    bl.push_back(r.knob == "baseline" ? "SCENE" : (r.knob.substr(0, 4) + " " + v));
-                }
-            pf2.series.push_back(std::move(s));
-        }
-        {
-            plot::Series f;
-            f.label = "pareto front";
-            f.rgb = 0x000000;
-            f.line = true;
-            f.marker = 3;
-            f.size = 6;
-            for (size_t i : plot::pareto_front(bx, by)) {
-                f.x.push_back(bx[i]);
-                f.y.push_back(by[i]);
-                f.point_labels.push_back(bl[i]);
-            }
-            pf2.series.push_back(std::move(f));
-        }
-        if (auto st = plot::write_png(pf2, stem + "_pareto_fine.png"); !st) {
+        if (auto st = write_plots(j, a.png_dir); !st) {
             std::cerr << "hybridmodal tradeoff: " << st.message() << "\n";
             return 1;
         }
-        const auto front = plot::pareto_front(ax, ay);
-        plot::Series pf;
-        pf.label = "pareto front";
-        pf.rgb = 0x000000;
-        pf.line = true;
-        pf.points = true;
-        pf.marker = 3;
-        pf.size = 6;
-        for (size_t i : front) {
-            pf.x.push_back(ax[i]);
-            pf.y.push_back(ay[i]);
-            pf.point_labels.push_back(al[i]);
-        }
-        p.series.push_back(std::move(pf));
-        if (auto st = plot::write_png(p, stem + "_pareto.png"); !st) {
-            std::cerr << "hybridmodal tradeoff: " << st.message() << "\n";
-            return 1;
-        }
-        plot::Plot q;
-        q.title = "error vs modes: " + C.name;
-        q.xlabel = "modes kept (deformable)";
-        q.ylabel = "error / bbox diagonal";
-        q.logx = q.logy = true;
-        plot::Series rm, mx, tip, msr;
-        rm.label = "RMS mean";
-        rm.line = true;
-        rm.rgb = kColors[0];
-        mx.label = "worst node";
-        mx.line = true;
-        mx.rgb = kColors[1];
-        mx.marker = 1;
-        tip.label = "tip";
-        tip.line = true;
-        tip.rgb = kColors[2];
-        tip.marker = 2;
-        for (const auto& r : rows)
-            if (r.knob == "modes" && r.m.ok) {
-                rm.x.push_back(r.m.deformable_modes), rm.y.push_back(r.m.cmp.rms_mean);
-                mx.x.push_back(r.m.deformable_modes), mx.y.push_back(r.m.cmp.max_node);
-                tip.x.push_back(r.m.deformable_modes), tip.y.push_back(r.m.cmp.tip_max);
-                rm.point_labels.push_back(fmt(r.m.ms_per_frame, 2) + " MS");
-            }
-        q.series = {rm, mx, tip};
-        for (const auto& r : rows)
-            if (r.knob == "warping" && r.value == "off" && r.m.ok)
-                q.hlines.push_back({r.m.cmp.rms_mean, "RMS, warping off (scene modes)", 0x888888});
-        q.notes.push_back("labels: ms per frame");
-        if (auto st = plot::write_png(q, stem + "_modes.png"); !st) {
-            std::cerr << "hybridmodal tradeoff: " << st.message() << "\n";
-            return 1;
-        }
-        log("wrote " + stem + "_pareto.png, _pareto_fine.png, _modes.png");
+        log("wrote " + a.png_dir + "/tradeoff_" + C.name + "_{pareto,pareto_fine,modes}.png");
     }
     return 0;
 }
@@ -342,8 +404,9 @@ int run_tradeoff(const TradeArgs& a) {
 void add_tradeoff(CLI::App& app, int& rc) {
     auto a = std::make_shared<TradeArgs>();
     auto* c = app.add_subcommand("tradeoff", "sweep the speed/accuracy knobs of a scene against the full-space reference");
-    c->add_option("scene", a->scene, "SCENE.json")->required();
+    c->add_option("scene", a->scene, "SCENE.json (not needed with --replot)");
     c->add_option("--frames", a->frames, "frames at the scene's dt (default 120)");
+    c->add_option("--replot", a->replot, "redraw the PNGs (into --png-dir) from a JSON written by --json; no runs");
     c->add_option("--json", a->json, "write the table as JSON");
     c->add_option("--png-dir", a->png_dir, "write tradeoff_<scene>_pareto.png and _modes.png here");
     c->add_option("--reps", a->reps, "timing repetitions per setting (default 3)");

@@ -309,6 +309,23 @@ std::vector<uint8_t> render(const Plot& p) {
         cv.text(x1 - 4 - text_width(h.label), static_cast<int>(Y) - 10, h.label, h.rgb);
     }
     auto inside = [&](double X, double Y) { return X >= x0 - 1 && X <= x1 + 1 && Y <= y0 + 1 && Y >= y1 - 1; };
+    struct Rect {
+        int x0, y0, x1, y1;
+    };
+    std::vector<Rect> placed;  // point labels drawn so far (shifted down to avoid overlaps)
+    auto place_label = [&](int X, int Y, const std::string& s, uint32_t rgb) {
+        const int w = text_width(s);
+        int y = Y;
+        for (int tries = 0; tries < 6; ++tries) {
+            bool clash = false;
+            for (const auto& r : placed)
+                if (X < r.x1 && X + w > r.x0 && y < r.y1 && y + 8 > r.y0) clash = true;
+            if (!clash) break;
+            y += 9;
+        }
+        placed.push_back({X, y, X + w, y + 8});
+        cv.text(X, y, s, rgb);
+    };
     for (const auto& s : p.series) {
         std::vector<std::pair<double, double>> pts;
         for (size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
@@ -327,8 +344,8 @@ std::vector<uint8_t> render(const Plot& p) {
                 if (std::isfinite(pts[i].first) && inside(pts[i].first, pts[i].second)) {
                     cv.marker(pts[i].first, pts[i].second, s.size, s.marker, s.rgb);
                     if (i < s.point_labels.size() && !s.point_labels[i].empty())
-                        cv.text(static_cast<int>(pts[i].first) + s.size + 2, static_cast<int>(pts[i].second) - 9, s.point_labels[i],
-                                s.rgb);
+                        place_label(static_cast<int>(pts[i].first) + s.size + 2, static_cast<int>(pts[i].second) - 9, s.point_labels[i],
+                                    s.rgb);
                 }
     }
     // Legend (top right, inside the axes).

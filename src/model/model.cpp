@@ -2,6 +2,7 @@
 // boundary-constraint matrix G) and consistency checks of stored data.
 #include <Eigen/Dense>
 #include <Eigen/SVD>
+#include <atomic>
 #include <cmath>
 
 #include "hybridmodal/mesh.hpp"
@@ -64,6 +65,13 @@ Status Model::finalize() {
         }
         for (int t : R.tets)
             if (t < 0 || t >= static_cast<int>(tets.size())) return Status::error(where + "tet index out of range");
+        R.basis_f.resize(6 * nl, k);
+        for (int i = 0; i < nl; ++i) {
+            R.basis_f.middleRows(6 * i, 3) = R.phi.middleRows(3 * i, 3).cast<float>();
+            R.basis_f.middleRows(6 * i + 3, 3) = R.psi.middleRows(3 * i, 3).cast<float>();
+        }
+        R.mass_phi.setZero(k, 3);
+        for (int i = 0; i < nl; ++i) R.mass_phi += R.node_mass[i] * R.phi.middleRows(3 * i, 3).transpose();
         R.offset = off;
         R.copy_offset = coff;
         off += k;
@@ -203,6 +211,8 @@ Status Model::finalize() {
             if (boundary_singular_values[i] > 1e-9 * smax && boundary_singular_values[i] > 0) ++boundary_rank;
         boundary_G = svd.matrixV().leftCols(boundary_rank).transpose();
     }
+    static std::atomic<uint64_t> next_id{1};
+    instance_id = next_id.fetch_add(1);
     return Status::ok();
 }
 

@@ -29,19 +29,30 @@ Eigen::VectorXd reduced_force(const Body& body, const Eigen::Vector3d& g_in, con
             if (spin) a -= omega.cross(omega.cross(m.rest_positions[Rg.nodes[i]] - m.frame_com));
             return Rg.node_mass[i] * a;
         };
-        if (gravity) {
-            // Every node carries m_i g: form the stacked local forces, one transposed GEMV.
-            Eigen::VectorXd fl(3 * R.local_nodes());
+        if (gravity && !warping && !spin) {
+            // Uniform acceleration without warping: precomputed projection (exact, double).
+            f.segment(R.offset, k) += R.mass_phi * g;
+            for (const auto& [l, F] : per[r]) f.segment(R.offset, k) += R.phi.middleRows<3>(3 * l).transpose() * F;
+        } else if (gravity) {
+            // Every node carries m_i a: stacked local forces R(w_i)^T f_i, then Phi^T. With
+            // warping both passes stream the float interleaved basis (R(w) and the
+            // projection to ~1e-7 relative); without warping the double basis is used.
+            const int n = R.local_nodes();
             if (warping) {
-                const Eigen::VectorXd w = R.psi * qr;
-                for (int i = 0; i < R.local_nodes(); ++i)
-                    fl.segment<3>(3 * i) = warp::apply_RT<double>(w.segment<3>(3 * i), body_force(R, i));
+                const Eigen::VectorXf y = R.basis_f * qr.cast<float>();
+                Eigen::VectorXf fl = Eigen::VectorXf::Zero(6 * n);
+                for (int i = 0; i < n; ++i)
+                    fl.segment<3>(6 * i) =
+                        warp::apply_RT<double>(y.segment<3>(6 * i + 3).cast<double>(), body_force(R, i)).cast<float>();
+                for (const auto& [l, F] : per[r])
+                    fl.segment<3>(6 * l) += warp::apply_RT<double>(R.psi.middleRows<3>(3 * l) * qr, F).cast<float>();
+                f.segment(R.offset, k) += (R.basis_f.transpose() * fl).cast<double>();
             } else {
-                for (int i = 0; i < R.local_nodes(); ++i) fl.segment<3>(3 * i) = body_force(R, i);
+                Eigen::VectorXd fl(3 * n);
+                for (int i = 0; i < n; ++i) fl.segment<3>(3 * i) = body_force(R, i);
+                for (const auto& [l, F] : per[r]) fl.segment<3>(3 * l) += F;
+                f.segment(R.offset, k) += R.phi.transpose() * fl;
             }
-            for (const auto& [l, F] : per[r])
-                fl.segment<3>(3 * l) += warping ? warp::apply_RT<double>(R.psi.middleRows<3>(3 * l) * qr, F) : F;
-            f.segment(R.offset, k) += R.phi.transpose() * fl;
         } else {
             for (const auto& [l, F] : per[r]) {
                 const Eigen::Vector3d Fl = warping ? warp::apply_RT<double>(R.psi.middleRows<3>(3 * l) * qr, F) : F;

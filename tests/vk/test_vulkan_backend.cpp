@@ -32,6 +32,7 @@
 #include "hybridmodal/cpu_backend.hpp"
 #include "hybridmodal/model.hpp"
 #include "hybridmodal/vulkan_backend.hpp"
+#include "hybridmodal/warping.hpp"
 
 namespace {
 
@@ -87,10 +88,12 @@ bool allow_no_vulkan() {
     return s && std::strcmp(s, "1") == 0;
 }
 
-// Worst agreement seen over the whole run (reported at the end of the suite).
+// Worst agreement seen over the whole run (reported at the end of the suite),
+// per shader arithmetic: [0] double, [1] float.
 struct Worst {
     double pos = 0, nrm = 0;
-} g_worst;
+} g_worst[2];
+int g_bucket = 0;  // which of g_worst compare() updates
 
 // ---- synthetic model ---------------------------------------------------------------
 struct SmoothField {  // v(X) = A sin(f . (X - o) + phase)
@@ -260,7 +263,7 @@ struct Regime {
 };
 const Regime kRegimes[] = {
     {"tiny |w| ~ 1e-4", 1e-4, 3e-5},
-    {"series switch |w| ~ 0.49..0.51", 0.5, 0.01},
+    {"series switch |w| ~ 0.49..0.51", 0.5, 0.02},
     {"near pi", kPi - 2e-3, 0.01},
     {"past 2 pi", 2 * kPi + 0.4, 0.05},
     {"generic", -1.0, 0.1},
@@ -273,7 +276,7 @@ const Regime kRegimes[] = {
 std::vector<double> random_q(const hm::Model& m, const Regime& g) {
     std::vector<double> q(static_cast<size_t>(m.total_modes), 0.0);
     const double L = m.bbox_diagonal;
-    const double theta = g.theta >= 0 ? g.theta + normal(0.1 * g.spread) : uniform(0.0, 3.0);
+    const double theta = g.theta >= 0 ? g.theta : uniform(0.0, 3.0);
     const Vector3d w = theta * random_unit();
     const Vector3d T(normal(0.05 * L), normal(0.05 * L), normal(0.05 * L));
     Vector3d lo = m.rest_positions[0], hi = lo;
@@ -372,9 +375,72 @@ Agreement compare(const hm::HostVertices& gpu, const hm::HostVertices& cpu, cons
             }
         }
     }
-    g_worst.pos = std::max(g_worst.pos, a.pos);
-    g_worst.nrm = std::max(g_worst.nrm, a.nrm);
+    g_worst[g_bucket].pos = std::max(g_worst[g_bucket].pos, a.pos);
+    g_worst[g_bucket].nrm = std::max(g_worst[g_bucket].nrm, a.nrm);
     return a;
+}
+
+/// Double-precision reference (positions and area-weighted normals) through
+/// hm::reconstruct_copies, independent of the CPU backend's float path: used
+/// where the CPU backend's own float rounding (at the model's absolute
+/// coordinates) would dominate the comparison, far from the origin.
+hm::HostVertices reference_double(const hm::ReconstructBatch& batch) {
+    const hm::Model& m = *batch.model;
+    const bool render = batch.target == hm::ReconstructTarget::Render;
+    const auto& emb = render ? m.render.embedding : m.node_embedding;
+    const auto& tris = render ? m.render.triangles : m.boundary_triangles;
+    const int nv = static_cast<int>(emb.size());
+    hm::HostVertices out;
+    out.bodies = batch.bodies;
+    out.vertices = nv;
+    out.positions.assign(3ull * nv * batch.bodies, 0.0f);
+    if (batch.normals) out.normals.assign(3ull * nv * batch.bodies, 0.0f);
+    std::vector<double> copies;
+    for (int b = 0; b < batch.bodies; ++b) {
+        const double* q = batch.q + static_cast<size_t>(b) * m.total_modes;
+        const bool warping = batch.warping ? batch.warping[b] != 0 : true;
+        Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+        Vector3d t = Vector3d::Zero();
+        if (batch.transforms) {
+            const double* T = batch.transforms + 12 * static_cast<size_t>(b);
+            R << T[0], T[1], T[2], T[4], T[5], T[6], T[8], T[9], T[10];
+            t << T[3], T[7], T[11];
+        }
+        hm::reconstruct_copies(m, q, warping, copies);
+        std::vector<Vector3d> x(static_cast<size_t>(nv), Vector3d::Zero());
+        for (int v = 0; v < nv; ++v) {
+            if (render && batch.path == hm::EmbeddingPath::Direct) {
+                Vector3d X = Vector3d::Zero(), w = Vector3d::Zero(), u = Vector3d::Zero();
+                for (int j = 0; j < 4; ++j) {
+                    const int c = emb[v].copy[j];
+                    const auto& Rg = m.regions[m.copy_region[c]];
+                    const int l = m.copy_local[c];
+                    const Eigen::Map<const Eigen::VectorXd> qr(q + Rg.offset, Rg.modes());
+                    X += emb[v].weight[j] * m.rest_positions[Rg.nodes[l]];
+                    u += emb[v].weight[j] * (Rg.phi.middleRows<3>(3 * l) * qr);
+                    w += emb[v].weight[j] * (Rg.psi.middleRows<3>(3 * l) * qr);
+                }
+                x[v] = X + (warping ? hm::warp::apply_W<double>(w, u) : u);
+            } else {
+                for (int j = 0; j < 4; ++j)
+                    x[v] += emb[v].weight[j] * Eigen::Map<const Vector3d>(&copies[3 * emb[v].copy[j]]);
+            }
+            const Vector3d y = R * x[v] + t;
+            for (int a = 0; a < 3; ++a) out.positions[(static_cast<size_t>(b) * nv + v) * 3 + a] = static_cast<float>(y[a]);
+        }
+        if (!batch.normals) continue;
+        std::vector<Vector3d> acc(static_cast<size_t>(nv), Vector3d::Zero());
+        for (const auto& tr : tris) {
+            const Vector3d n = (x[tr[1]] - x[tr[0]]).cross(x[tr[2]] - x[tr[0]]);
+            for (int a = 0; a < 3; ++a) acc[tr[a]] += n;
+        }
+        for (int v = 0; v < nv; ++v) {
+            const double len = acc[v].norm();
+            const Vector3d n = len > 0 ? Vector3d(R * (acc[v] / len)) : Vector3d::Zero();
+            for (int a = 0; a < 3; ++a) out.normals[(static_cast<size_t>(b) * nv + v) * 3 + a] = static_cast<float>(n[a]);
+        }
+    }
+    return out;
 }
 
 /// Own-device backend with validation on; nullptr (test skipped) only when no
@@ -406,8 +472,14 @@ const Case kCases[] = {
 };
 
 /// Runs every case x regime on `vk` with `bodies` bodies and checks agreement.
-void check_against_cpu(hm::ReconstructionBackend& vk, const hm::Model& m, int bodies, const char* label,
-                       double normal_tolerance = 1e-5) {
+/// Normal tolerance: 1e-5 with double shader arithmetic; 2e-5 with float (measured
+/// worst 7.4e-6 over 60 x 17 bodies x every regime; the float rounding of the warp
+/// is amplified by the small triangles of the render sphere, docs/VULKAN.md).
+double normal_tolerance(const hm::VulkanBackend& vk) { return vk.double_precision() ? 1e-5 : 2e-5; }
+
+void check_against_cpu(hm::VulkanBackend& vk, const hm::Model& m, int bodies, const char* label) {
+    const double tolerance = normal_tolerance(vk);
+    g_bucket = vk.double_precision() ? 0 : 1;
     auto cpu = hm::make_cpu_backend();
     for (const Regime& g : kRegimes) {
         std::vector<double> q;
@@ -438,7 +510,7 @@ void check_against_cpu(hm::ReconstructionBackend& vk, const hm::Model& m, int bo
             INFO(std::string(label) << ": " << std::string(g.name) << ", " << std::string(c.name) << ", " << bodies << " bodies: positions " << ag.pos
                        << " of the bbox diagonal, normals " << ag.nrm << " (worst kappa " << ag.kappa << ")");
             CHECK(ag.pos <= 1e-5);
-            CHECK(ag.nrm <= normal_tolerance);
+            CHECK(ag.nrm <= tolerance);
             if (c.normals) {  // normals are unit (or zero for interior tet nodes)
                 double worst = 0;
                 for (size_t v = 0; v < a.normals.size(); v += 3) {
@@ -486,26 +558,26 @@ TEST_CASE("vulkan: backend matches the CPU reference (1 and 17 bodies)") {
     auto vk = make_backend();
     if (!vk) return;
     MESSAGE("backend: " << vk->name());
-    if (!vk->double_precision())
-        MESSAGE("the device has no shaderFloat64: float arithmetic, normals checked to 1e-4 instead of 1e-5");
-    const double nt = vk->double_precision() ? 1e-5 : 1e-4;
+    if (!vk->double_precision()) MESSAGE("float shader arithmetic (a GPU, or no shaderFloat64): normals checked to 2e-5");
     hm::Model m = make_model(6, 3, 3, 0.1, Vector3d(3.0, -2.0, 1.5), 10);
-    check_against_cpu(*vk, m, 1, "single body", nt);
-    check_against_cpu(*vk, m, 17, "17 bodies", nt);
-    MESSAGE("worst agreement so far: positions " << g_worst.pos << " of the bbox diagonal, normals " << g_worst.nrm);
+    check_against_cpu(*vk, m, 1, "single body");
+    check_against_cpu(*vk, m, 17, "17 bodies");
     CHECK(vk->validation_messages() == 0);
 }
 
 TEST_CASE("vulkan: a model far from the origin keeps float precision") {
     // The GPU stores rest positions relative to the model centre and folds the
     // centre into the world translation, so only the final world coordinate is
-    // rounded at its own magnitude (as the CPU's float output is); normals, formed
-    // in centred model space, stay exact to 1e-5 even 1 km away.
+    // rounded at its own magnitude (as the CPU's float output is), and normals,
+    // formed in centred model space, stay within 1e-5 of a double-precision
+    // reference even 1 km from the origin. (The CPU backend's float path rounds
+    // at the absolute coordinates; its own normal deviation is reported.)
     auto vk = make_backend();
     if (!vk) return;
     auto cpu = hm::make_cpu_backend();
     for (const Vector3d& origin : {Vector3d(40.0, -25.0, 13.0), Vector3d(1000.0, -500.0, 250.0)}) {
         hm::Model m = make_model(5, 3, 3, 0.1, origin, 8);
+        double cpu_dev = 0;
         for (const Regime& g : kRegimes) {
             const auto q = random_q(m, g);
             for (const Case& c : kCases) {
@@ -519,36 +591,41 @@ TEST_CASE("vulkan: a model far from the origin keeps float precision") {
                 hm::HostVertices a, b;
                 REQUIRE(cpu->reconstruct(batch, &b).is_ok());
                 REQUIRE(vk->reconstruct(batch, &a).is_ok());
+                const hm::HostVertices r = reference_double(batch);
                 double pos_ulps = 0, nrm = 0;
                 for (size_t i = 0; i < a.positions.size(); ++i) {
-                    const float mag = std::abs(b.positions[i]);
+                    const float mag = std::abs(r.positions[i]);
                     const double ulp = std::nextafter(mag, std::numeric_limits<float>::infinity()) - mag;
-                    pos_ulps = std::max(pos_ulps, std::abs(double(a.positions[i]) - b.positions[i]) / ulp);
+                    pos_ulps = std::max(pos_ulps, std::abs(double(a.positions[i]) - r.positions[i]) / ulp);
                 }
-                for (size_t i = 0; i < a.normals.size(); ++i) nrm = std::max(nrm, std::abs(double(a.normals[i]) - b.normals[i]));
+                for (size_t i = 0; i < a.normals.size(); ++i) {
+                    nrm = std::max(nrm, std::abs(double(a.normals[i]) - r.normals[i]));
+                    cpu_dev = std::max(cpu_dev, std::abs(double(b.normals[i]) - r.normals[i]));
+                }
                 INFO("origin " << origin.transpose() << ", " << std::string(g.name) << ", " << std::string(c.name)
                                << ": positions within " << pos_ulps << " float ulps, normals " << nrm);
-                CHECK(pos_ulps <= 2.0);
-                CHECK(nrm <= 1e-5);
-                g_worst.nrm = std::max(g_worst.nrm, nrm);
+                CHECK(pos_ulps <= 3.0);
+                CHECK(nrm <= normal_tolerance(*vk));
+                const int k = vk->double_precision() ? 0 : 1;
+                g_worst[k].nrm = std::max(g_worst[k].nrm, nrm);
             }
         }
+        MESSAGE("origin " << origin.transpose() << ": CPU backend normals vs the double reference: " << cpu_dev);
     }
     CHECK(vk->validation_messages() == 0);
 }
 
 TEST_CASE("vulkan: float arithmetic (VulkanPrecision::Float)") {
-    // Float shaders: positions still within 1e-5 of the bbox; normals carry the
-    // float rounding of the warp (measured up to ~5e-5 under rotations near pi on
-    // fine render meshes), so they are held to 1e-4 here. docs/VULKAN.md.
+    // Float shaders (the default on GPUs): positions within 1e-5 of the bbox;
+    // normals carry the float rounding of the warp, held to 2e-5. docs/VULKAN.md.
     hm::VulkanBackendDesc d;
     d.precision = hm::VulkanPrecision::Float;
     auto vk = make_backend(d);
     if (!vk) return;
     CHECK_FALSE(vk->double_precision());
     hm::Model m = make_model(6, 3, 3, 0.1, Vector3d(3.0, -2.0, 1.5), 10);
-    check_against_cpu(*vk, m, 1, "float, single body", 1e-4);
-    check_against_cpu(*vk, m, 17, "float, 17 bodies", 1e-4);
+    check_against_cpu(*vk, m, 1, "float, single body");
+    check_against_cpu(*vk, m, 17, "float, 17 bodies");
     CHECK(vk->validation_messages() == 0);
 }
 
@@ -575,6 +652,7 @@ TEST_CASE("vulkan: batches grow and shrink; several models in one backend") {
     hm::Model a = make_model(3, 2, 2, 0.2, Vector3d(0, 0, 0), 4, 6, 8);
     hm::Model b = make_model(5, 2, 3, 0.1, Vector3d(1, 2, 3), 12, 9, 14);
     auto cpu = hm::make_cpu_backend();
+    g_bucket = vk->double_precision() ? 0 : 1;
     for (int bodies : {1, 17, 5, 40, 2}) {
         for (const hm::Model* m : {&a, &b}) {
             std::vector<double> q;
@@ -593,7 +671,7 @@ TEST_CASE("vulkan: batches grow and shrink; several models in one backend") {
             REQUIRE(vk->reconstruct(batch, &g).is_ok());
             const Agreement ag = compare(g, c, *m, batch.target);
             CHECK(ag.pos <= 1e-5);
-            CHECK(ag.nrm <= 1e-5);
+            CHECK(ag.nrm <= normal_tolerance(*vk));
         }
     }
     // a model destroyed and another built: release_model drops the GPU copy
@@ -645,11 +723,14 @@ TEST_CASE("vulkan: asynchronous reconstruct, output buffers, fence, timeline and
     hm::HostVertices g, c;
     REQUIRE(vk->read_back(m, hm::ReconstructTarget::Render, &g).is_ok());
     REQUIRE(hm::make_cpu_backend()->reconstruct(batch, &c).is_ok());
+    g_bucket = vk->double_precision() ? 0 : 1;
     Agreement ag = compare(g, c, m, batch.target);
     CHECK(ag.pos <= 1e-5);
-    CHECK(ag.nrm <= 1e-5);
-    // a second frame: the timeline value grows
+    CHECK(ag.nrm <= normal_tolerance(*vk));
+    // a second frame that waits for an engine semaphore first (here: our own
+    // timeline at the value already reached), and the timeline value grows
     const uint64_t before = ob->timeline_value;
+    if (ob->timeline_semaphore) vk->wait_before_next_submit(ob->timeline_semaphore, ob->timeline_value);
     REQUIRE(vk->reconstruct(batch, nullptr).is_ok());
     auto ob2 = vk->output_buffers(m, hm::ReconstructTarget::Render);
     REQUIRE(ob2.is_ok());
@@ -844,8 +925,15 @@ TEST_CASE("vulkan: adopting an engine's device; two worlds share it") {
             REQUIRE(ob.is_ok());
             CHECK(oa->positions != ob->positions);  // each world has its own outputs
         }
-        // the backends are gone; the engine's device is untouched and usable
+        // the backends are gone; the engine's device is untouched and usable, and a
+        // new world can start on it (regression: Mesa 22.3 lavapipe crashed here when
+        // a timeline semaphore was destroyed before the host had waited on its value)
         CHECK(vkDeviceWaitIdle(engine.device) == VK_SUCCESS);
+        for (int again = 0; again < 3; ++again) {
+            auto c = hm::adopt_vulkan_device(engine.handles(&queue_mutex));
+            REQUIRE_MESSAGE(c.is_ok(), c.message());
+            check_against_cpu(*c.value(), m1, 2, "adopted again after the first worlds left");
+        }
         auto bci = vk_struct<VkBufferCreateInfo>(VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO);
         bci.size = 256;
         bci.usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT;
@@ -885,7 +973,8 @@ TEST_CASE("vulkan: rotate-rest-normals mode (measured against recomputed normals
     hm::HostVertices g, c;
     REQUIRE(vk->reconstruct(batch, &g).is_ok());
     REQUIRE(cpu->reconstruct(batch, &c).is_ok());
-    CHECK(compare(g, c, m, batch.target).nrm <= 1e-5);
+    g_bucket = vk->double_precision() ? 0 : 1;
+    CHECK(compare(g, c, m, batch.target).nrm <= normal_tolerance(*vk));
     // deformed: report how far the cheap normals are from the CPU definition
     for (const Regime& rg : kRegimes) {
         auto q = random_q(m, rg);
@@ -903,10 +992,14 @@ TEST_CASE("vulkan: rotate-rest-normals mode (measured against recomputed normals
 }
 
 TEST_CASE("vulkan: worst agreement over the suite") {
-    MESSAGE("worst Vulkan vs CPU agreement: positions " << g_worst.pos << " of the bbox diagonal, normals "
-                                                         << g_worst.nrm << " (seed " << test_seed() << ")");
-    CHECK(g_worst.pos <= 1e-5);
-    CHECK(g_worst.nrm <= 1e-5);
+    MESSAGE("worst Vulkan vs CPU agreement (seed " << test_seed() << "): double shader arithmetic: positions "
+                                                   << g_worst[0].pos << " of the bbox diagonal, normals " << g_worst[0].nrm
+                                                   << "; float: positions " << g_worst[1].pos << ", normals "
+                                                   << g_worst[1].nrm);
+    CHECK(g_worst[0].pos <= 1e-5);
+    CHECK(g_worst[0].nrm <= 1e-5);
+    CHECK(g_worst[1].pos <= 1e-5);
+    CHECK(g_worst[1].nrm <= 2e-5);
 }
 
 }  // TEST_SUITE

@@ -1,5 +1,6 @@
 // CPU reconstruction backend: the reference every other backend is tested against.
 #include <Eigen/Dense>
+#include <algorithm>
 #include <thread>
 
 #include "hybridmodal/cpu_backend.hpp"
@@ -28,6 +29,22 @@ void reconstruct_copies(const Model& model, const double* q, bool warping, std::
             o[0] = x.x();
             o[1] = x.y();
             o[2] = x.z();
+        }
+    }
+}
+
+void reconstruct_copies_f(const Model& model, const double* q, bool warping, std::vector<float>& out) {
+    out.resize(3 * static_cast<size_t>(model.total_copies));
+    for (const auto& R : model.regions) {
+        const int k = R.modes();
+        const Eigen::VectorXf qr = Eigen::Map<const Eigen::VectorXd>(q + R.offset, k).cast<float>();
+        const Eigen::VectorXf y = k ? Eigen::VectorXf(R.basis_f * qr) : Eigen::VectorXf::Zero(6 * R.local_nodes());
+        for (int i = 0; i < R.local_nodes(); ++i) {
+            const Eigen::Vector3f uL = y.segment<3>(6 * i);
+            const Eigen::Vector3f u = warping ? warp::apply_W<float>(y.segment<3>(6 * i + 3), uL) : uL;
+            const Eigen::Vector3f x = model.rest_positions[R.nodes[i]].cast<float>() + u;
+            float* o = out.data() + 3 * static_cast<size_t>(R.copy_offset + i);
+            o[0] = x.x(), o[1] = x.y(), o[2] = x.z();
         }
     }
 }
@@ -68,7 +85,8 @@ public:
         o.positions.assign(3 * static_cast<size_t>(nv) * batch.bodies, 0.0f);
         o.normals.assign(batch.normals ? 3 * static_cast<size_t>(nv) * batch.bodies : 0, 0.0f);
         auto work = [&](int b0, int b1) {
-            std::vector<double> copies, pos;
+            std::vector<float> copies;
+            std::vector<double> pos;
             for (int b = b0; b < b1; ++b) body(m, batch, b, o, copies, pos);
         };
         if (threads_ > 1 && batch.bodies > 1) {
@@ -86,7 +104,7 @@ public:
     }
 
 private:
-    static void body(const Model& m, const ReconstructBatch& batch, int b, HostVertices& o, std::vector<double>& copies,
+    void body(const Model& m, const ReconstructBatch& batch, int b, HostVertices& o, std::vector<float>& copies,
                      std::vector<double>& pos) {
         const double* q = batch.q + static_cast<size_t>(b) * m.total_modes;
         const bool warping = batch.warping ? batch.warping[b] != 0 : true;
@@ -107,11 +125,26 @@ private:
                 pos[3 * v] = x.x(), pos[3 * v + 1] = x.y(), pos[3 * v + 2] = x.z();
             }
         } else {
-            reconstruct_copies(m, q, warping, copies);
+            // Reuse the node copies when the same state is reconstructed again (e.g. the tet
+            // nodes and then the render mesh of one body in one frame).
+            if (batch.bodies == 1 && cache_id == m.instance_id && cache_warping == warping &&
+                cache_q.size() == static_cast<size_t>(m.total_modes) &&
+                std::equal(cache_q.begin(), cache_q.end(), q)) {
+                copies = cache_copies;
+            } else {
+                reconstruct_copies_f(m, q, warping, copies);
+                if (batch.bodies == 1) {
+                    cache_id = m.instance_id;
+                    cache_warping = warping;
+                    cache_q.assign(q, q + m.total_modes);
+                    cache_copies = copies;
+                }
+            }
             for (int v = 0; v < nv; ++v) {
                 Eigen::Vector3d x = Eigen::Vector3d::Zero();
                 for (int j = 0; j < 4; ++j)
-                    if (emb[v].weight[j] != 0) x += emb[v].weight[j] * Eigen::Map<const Eigen::Vector3d>(&copies[3 * emb[v].copy[j]]);
+                    if (emb[v].weight[j] != 0)
+                        x += emb[v].weight[j] * Eigen::Map<const Eigen::Vector3f>(&copies[3 * emb[v].copy[j]]).cast<double>();
                 pos[3 * v] = x.x(), pos[3 * v + 1] = x.y(), pos[3 * v + 2] = x.z();
             }
         }
@@ -137,6 +170,11 @@ private:
         }
     }
     int threads_;
+    // single-body copy cache, keyed by the model's instance id and the state
+    uint64_t cache_id = 0;
+    bool cache_warping = true;
+    std::vector<double> cache_q;
+    std::vector<float> cache_copies;
 };
 
 }  // namespace

@@ -53,10 +53,11 @@ struct Slot {
     bool descriptors_valid = false;
 };
 
-/// Cheap identity of a Model's contents, checked on every reconstruct: the GPU
-/// data is keyed by the Model's address, and a new Model built where a dead one
-/// lived (same address, often the same heap blocks) must not reuse stale data.
-/// Sizes, buffer addresses and ~100 sampled values (FNV-1a): O(regions), not O(size).
+/// Cheap identity of a Model, checked on every reconstruct: the GPU data is keyed
+/// by the Model's address, and a new Model built where a dead one lived (same
+/// address, often the same heap blocks) must not reuse stale data. Model::instance_id
+/// (unique per finalize()) plus sizes, buffer addresses and sampled values
+/// (FNV-1a): O(regions), not O(model size).
 uint64_t fingerprint_of(const Model& m) {
     uint64_t h = 1469598103934665603ull;
     auto mix = [&h](const void* p, size_t n) {
@@ -71,6 +72,7 @@ uint64_t fingerprint_of(const Model& m) {
         for (size_t i = 0; i < 16; ++i) mix_value(data[(i * 2654435761ull) % n]);
         mix_value(data[n - 1]);
     };
+    mix_value(m.instance_id);  // unique per Model::finalize() in this process
     mix_value(m.total_copies);
     mix_value(m.total_modes);
     sample(m.rest_positions.empty() ? nullptr : m.rest_positions[0].data(), 3 * m.rest_positions.size());
@@ -114,7 +116,10 @@ struct VulkanBackend::Impl {
             mode_major = true;
         else
             mode_major = c.props.deviceType != VK_PHYSICAL_DEVICE_TYPE_CPU;
-        fp64 = c.fp64 && desc.precision != VulkanPrecision::Float;
+        // Auto: double arithmetic on CPU devices (lavapipe: measured within ~0-20% of
+        // float), float on GPUs, whose fp64 rate is often 1/32-1/64 (docs/VULKAN.md).
+        fp64 = c.fp64 && (desc.precision == VulkanPrecision::Double ||
+                          (desc.precision == VulkanPrecision::Auto && c.props.deviceType == VK_PHYSICAL_DEVICE_TYPE_CPU));
         if (auto s = vk::create_pipelines(c, pipes, fp64); !s) return s;
         auto pci = vk::make<VkCommandPoolCreateInfo>(VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO);
         pci.flags = VK_COMMAND_POOL_CREATE_RESET_COMMAND_BUFFER_BIT;
@@ -144,7 +149,19 @@ struct VulkanBackend::Impl {
         for (auto& [key, mg] : models) destroy_model(*mg);
         models.clear();
         vk::destroy_buffer(c, dummy);
-        if (timeline != VK_NULL_HANDLE) c.dfn.vkDestroySemaphore(c.device, timeline, nullptr);
+        if (timeline != VK_NULL_HANDLE) {
+            // Fences covered every submission; still wait for the semaphore's last value:
+            // Mesa 22.3 lavapipe frees a timeline point after the batch's fence signals and
+            // crashes later if the semaphore is destroyed before the host saw that value.
+            if (timeline_counter > 0 && !c.lost) {
+                auto wi = vk::make<VkSemaphoreWaitInfo>(VK_STRUCTURE_TYPE_SEMAPHORE_WAIT_INFO);
+                wi.semaphoreCount = 1;
+                wi.pSemaphores = &timeline;
+                wi.pValues = &timeline_counter;
+                c.dfn.vkWaitSemaphores(c.device, &wi, kWaitTimeoutNs);
+            }
+            c.dfn.vkDestroySemaphore(c.device, timeline, nullptr);
+        }
         timeline = VK_NULL_HANDLE;
         if (pool != VK_NULL_HANDLE) c.dfn.vkDestroyCommandPool(c.device, pool, nullptr);
         pool = VK_NULL_HANDLE;
