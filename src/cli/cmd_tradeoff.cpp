@@ -144,7 +144,8 @@ plot::Plot pareto_plot(const nlohmann::json& j, const std::string& key, const st
 
 Status write_plots(const nlohmann::json& j, const std::string& dir) {
     std::filesystem::create_directories(dir);
-    const std::string name = j["name"];
+    const std::string name =
+        j.contains("name") ? j["name"].get<std::string>() : std::filesystem::path(j.value("scene", "scene")).stem().string();
     const std::string stem = (std::filesystem::path(dir) / ("tradeoff_" + name)).string();
     const std::string size = std::to_string(j["nodes"].get<int>()) + " nodes, " + std::to_string(j["tets"].get<int>()) +
                              " tets, " + std::to_string(j["frames"].get<int>()) + " frames";
@@ -200,7 +201,7 @@ Status write_plots(const nlohmann::json& j, const std::string& dir) {
     q.series = {rm, mx, tip};
     if (!rd.x.empty()) {
         q.series.push_back(rd);
-        q.notes.push_back("scene's cap " + std::to_string(j["scene_max_constrained_nodes"].get<int>()) +
+        q.notes.push_back("scene's cap " + std::to_string(j.value("scene_max_constrained_nodes", -1)) +
                           " unless 'default cap' (round(0.55 k / 6) per interface piece)");
     }
     if (locked) q.notes.push_back(std::to_string(locked) + " point(s) with 0 free DOFs: the boundary rows take every mode");
