@@ -31,7 +31,11 @@ list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(HmDependencies)
 
 # -Wno-maybe-uninitialized: GCC 12 false positives inside Eigen (LLT, products).
+# -Wno-restrict -Wno-stringop-overflow: GCC 12 false positives inside std::string (GCC bug 105651).
 set(HM_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wno-deprecated-copy -Wno-maybe-uninitialized)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  list(APPEND HM_WARNINGS -Wno-restrict -Wno-stringop-overflow)
+endif()
 
 # ---- library ---------------------------------------------------------------
 file(GLOB HM_CORE_SOURCES CONFIGURE_DEPENDS

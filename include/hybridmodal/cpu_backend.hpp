@@ -17,7 +17,9 @@ std::unique_ptr<ReconstructionBackend> make_cpu_backend(int threads = 1);
 /// indexed by Model::copy_offset(r) + i.
 void reconstruct_copies(const Model& model, const double* q, bool warping, std::vector<double>& out);
 
-/// Float variant through Model's interleaved float basis (what the CPU backend renders with).
+/// Float variant through Model's interleaved float basis (what the CPU backend renders
+/// with). Writes the warped DISPLACEMENT u of each copy (not X + u): callers add the rest
+/// position in double, so models far from the origin keep their precision.
 void reconstruct_copies_f(const Model& model, const double* q, bool warping, std::vector<float>& out);
 
 }  // namespace hm

@@ -10,12 +10,15 @@
 #include "cli/commands.hpp"
 #include "hybridmodal/bake.hpp"
 #include "hybridmodal/world.hpp"
+#ifdef HM_HAS_VULKAN
+#include "hybridmodal/vulkan_backend.hpp"
+#endif
 
 namespace hm::cli {
 namespace {
 
 struct SimArgs {
-    std::string scene, model, out, obj_dir, integrator;
+    std::string scene, model, out, obj_dir, integrator, backend = "cpu";
     int frames = 100, every = 0;
     double dt = 0;
     bool no_warp = false;
@@ -76,6 +79,22 @@ int run_simulate(const SimArgs& a) {
     WorldDesc wd;
     wd.gravity = sim.gravity;
     World world(wd);
+    if (a.backend == "vulkan") {
+#ifdef HM_HAS_VULKAN
+        auto vk = make_vulkan_backend(VulkanBackendDesc{});
+        if (!vk) {
+            std::cerr << "hybridmodal simulate: --backend vulkan: " << vk.message() << "\n";
+            return 1;
+        }
+        world.set_backend(std::move(vk.value()));
+#else
+        std::cerr << "hybridmodal simulate: --backend vulkan: this build has no Vulkan backend (HM_WITH_VULKAN=OFF)\n";
+        return 1;
+#endif
+    } else if (a.backend != "cpu") {
+        std::cerr << "hybridmodal simulate: --backend must be cpu or vulkan\n";
+        return 1;
+    }
     BodyDesc bd;
     bd.integrator = sim.integrator;
     bd.alpha = sim.alpha;
@@ -214,6 +233,7 @@ int run_simulate(const SimArgs& a) {
     nlohmann::json out;
     out["frames"] = a.frames;
     out["dt"] = sim.dt;
+    out["backend"] = world.backend().name();
     out["integrator"] = sim.integrator == Integrator::Newmark ? "newmark" : "backward_euler";
     out["warping"] = sim.warping;
     out["step_ms"] = summary(step_ms);
@@ -248,6 +268,31 @@ int run_simulate(const SimArgs& a) {
 
 }  // namespace
 
+void add_devices(CLI::App& app, int& rc) {
+    auto* c = app.add_subcommand("devices", "list Vulkan devices and which one the Vulkan backend would use");
+    c->callback([&rc] {
+#ifdef HM_HAS_VULKAN
+        auto list = list_vulkan_devices();
+        if (!list) {
+            std::cerr << "hybridmodal devices: " << list.message() << "\n";
+            rc = 1;
+            return;
+        }
+        if (list->empty()) std::cout << "no Vulkan devices\n";
+        for (size_t i = 0; i < list->size(); ++i) {
+            const auto& d = (*list)[i];
+            std::cout << (d.selected ? "* " : "  ") << i << ": " << d.name << (d.discrete ? " (discrete)" : "")
+                      << ", Vulkan " << (d.api_version >> 22) << "." << ((d.api_version >> 12) & 0x3ff)
+                      << (d.has_compute ? "" : ", no usable compute queue") << "\n";
+        }
+        rc = 0;
+#else
+        std::cerr << "hybridmodal devices: this build has no Vulkan backend (HM_WITH_VULKAN=OFF)\n";
+        rc = 1;
+#endif
+    });
+}
+
 void add_simulate(CLI::App& app, int& rc) {
     auto a = std::make_shared<SimArgs>();
     auto* c = app.add_subcommand("simulate", "run a scene's simulation and actions");
@@ -260,6 +305,7 @@ void add_simulate(CLI::App& app, int& rc) {
     c->add_option("--out", a->out, "trajectory JSON (world positions of the input nodes)");
     c->add_option("--every", a->every, "also record every Nth frame in --out");
     c->add_option("--obj-dir", a->obj_dir, "write the render mesh per frame as OBJ");
+    c->add_option("--backend", a->backend, "reconstruction backend: cpu | vulkan");
     c->callback([a, &rc] { rc = run_simulate(*a); });
 }
 

@@ -6,5 +6,6 @@ namespace hm::cli {
 void add_bake(CLI::App& app, int& rc);
 void add_info(CLI::App& app, int& rc);
 void add_simulate(CLI::App& app, int& rc);
+void add_devices(CLI::App& app, int& rc);
 void add_bench(CLI::App& app, int& rc);
 }  // namespace hm::cli

@@ -12,6 +12,7 @@ int main(int argc, char** argv) {
     hm::cli::add_bake(app, rc);
     hm::cli::add_info(app, rc);
     hm::cli::add_simulate(app, rc);
+    hm::cli::add_devices(app, rc);
     hm::cli::add_bench(app, rc);
     try {
         app.parse(argc, argv);

@@ -42,9 +42,8 @@ void reconstruct_copies_f(const Model& model, const double* q, bool warping, std
         for (int i = 0; i < R.local_nodes(); ++i) {
             const Eigen::Vector3f uL = y.segment<3>(6 * i);
             const Eigen::Vector3f u = warping ? warp::apply_W<float>(y.segment<3>(6 * i + 3), uL) : uL;
-            const Eigen::Vector3f x = model.rest_positions[R.nodes[i]].cast<float>() + u;
             float* o = out.data() + 3 * static_cast<size_t>(R.copy_offset + i);
-            o[0] = x.x(), o[1] = x.y(), o[2] = x.z();
+            o[0] = u.x(), o[1] = u.y(), o[2] = u.z();  // displacement: rest positions are added in double
         }
     }
 }
@@ -144,7 +143,9 @@ private:
                 Eigen::Vector3d x = Eigen::Vector3d::Zero();
                 for (int j = 0; j < 4; ++j)
                     if (emb[v].weight[j] != 0)
-                        x += emb[v].weight[j] * Eigen::Map<const Eigen::Vector3f>(&copies[3 * emb[v].copy[j]]).cast<double>();
+                        x += emb[v].weight[j] *
+                             (m.rest_positions[m.regions[m.copy_region[emb[v].copy[j]]].nodes[m.copy_local[emb[v].copy[j]]]] +
+                              Eigen::Map<const Eigen::Vector3f>(&copies[3 * emb[v].copy[j]]).cast<double>());
                 pos[3 * v] = x.x(), pos[3 * v + 1] = x.y(), pos[3 * v + 2] = x.z();
             }
         }
