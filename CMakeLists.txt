@@ -32,9 +32,9 @@ include(HmDependencies)
 
 # -Wno-maybe-uninitialized: GCC 12 false positives inside Eigen (LLT, products).
 # -Wno-restrict -Wno-stringop-overflow: GCC 12 false positives inside std::string (GCC bug 105651).
-set(HM_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wno-deprecated-copy -Wno-maybe-uninitialized)
+set(HM_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wno-deprecated-copy)
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
-  list(APPEND HM_WARNINGS -Wno-restrict -Wno-stringop-overflow)
+  list(APPEND HM_WARNINGS -Wno-maybe-uninitialized -Wno-restrict -Wno-stringop-overflow)
 endif()
 
 # ---- library ---------------------------------------------------------------

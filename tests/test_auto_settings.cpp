@@ -100,7 +100,7 @@ TEST_CASE("auto settings: an unreachable error budget is reported, not faked") {
     CHECK(ch->rms > 1e-9);
 }
 
-TEST_CASE("auto settings: a generous frame budget keeps the most modes, an impossible one says so") {
+TEST_CASE("auto settings: a generous frame budget is met, an impossible one says so") {
     const SceneCase c = squat_box();
     AutoOptions o;
     o.frames = 20;

@@ -127,28 +127,35 @@ Result<AutoChoice> choose_settings(const SceneCase& c, const AutoBudget& budget,
             chosen = hi;
         }
     } else {
+        // Usable: ran, leaves the body free DOFs, and did not blow up; fits: usable and within the budget.
+        auto usable = [&](const Measured& m) {
+            return m.ok && m.free_dofs > 0 && std::isfinite(m.cmp.rms_mean) && m.cmp.rms_mean < 1.0;
+        };
+        auto fits = [&](const Measured& m) { return usable(m) && meets(m); };
         int last = -1;
         for (size_t i = 0; i < sorted.size(); ++i)
-            if (meets(by_k.at(sorted[i]))) last = static_cast<int>(i);
+            if (fits(by_k.at(sorted[i]))) last = static_cast<int>(i);
         if (last < 0) {
-            chosen = sorted.front();
-            ch.notes.push_back("frame budget " + std::to_string(budget.frame_ms) + " ms not met even with " +
-                               std::to_string(chosen) + " modes");
+            double fastest = 1e300;
+            for (int k : sorted)
+                if (usable(by_k.at(k)) && by_k.at(k).ms_per_frame < fastest) fastest = by_k.at(k).ms_per_frame, chosen = k;
+            ch.notes.push_back("frame budget " + std::to_string(budget.frame_ms) + " ms not met by any usable setting; " +
+                               std::to_string(chosen) + " modes is the fastest usable one");
         } else {
             int lo = sorted[last];
             if (last + 1 < static_cast<int>(sorted.size())) {
                 int hi = sorted[last + 1];
                 for (int it = 0; it < o.max_bisection && hi - lo > 1; ++it) {
                     const int mid = (lo + hi) / 2;
-                    if (meets(measure_k(mid, "bisect"))) lo = mid;
+                    if (fits(measure_k(mid, "bisect"))) lo = mid;
                     else hi = mid;
                 }
             }
-            // The lowest error among the settings that fit the budget (error is not always monotone in k).
+            // The lowest error among the settings that fit (error is not monotone in k).
             chosen = lo;
             double best = by_k.at(lo).cmp.rms_mean;
             for (const auto& [k, m] : by_k)
-                if (k <= lo && meets(m) && m.cmp.rms_mean < best) best = m.cmp.rms_mean, chosen = k;
+                if (fits(m) && m.cmp.rms_mean < best) best = m.cmp.rms_mean, chosen = k;
         }
     }
     Measured cur = by_k.at(chosen);
@@ -182,7 +189,7 @@ Result<AutoChoice> choose_settings(const SceneCase& c, const AutoBudget& budget,
             kn.constrained_cap = cap;
             Measured m = ev.measure(kn, false);
             point("cap", m, chosen);
-            if (!m.ok || m.free_dofs < kmin_free) continue;
+            if (!m.ok || m.free_dofs < kmin_free || !std::isfinite(m.cmp.rms_mean)) continue;
             if (ch.budget_met && !meets(m)) continue;
             if (score(m) < score(best)) best = m;
         }
@@ -221,7 +228,12 @@ nlohmann::json to_json(const AutoChoice& c) {
     nlohmann::json j;
     j["budget"] = {{"kind", c.mode}, {"value", c.budget}, {"met", c.budget_met}};
     j["choice"] = {{"modes", c.modes},
-                   {"max_constrained_nodes", c.constrained_cap == -2 ? nlohmann::json("scene") : nlohmann::json(c.constrained_cap)},
+                   {"max_constrained_nodes", c.constrained_cap == -2   ? nlohmann::json("scene")
+                                             : c.constrained_cap == -1 ? nlohmann::json(default_constrained_cap(c.modes))
+                                                                       : nlohmann::json(c.constrained_cap)},
+                   {"max_constrained_nodes_source", c.constrained_cap == -2   ? "the scene's setting"
+                                                    : c.constrained_cap == -1 ? "bake default round(0.55 k / 6)"
+                                                                              : "chosen"},
                    {"render_path", path_name(c.path)},
                    {"reconstruct", c.path == EmbeddingPath::Direct ? "render vertices only (EmbeddingPath::Direct)"
                                                                    : "tet nodes, then the embedding (EmbeddingPath::ThroughNodes)"},
