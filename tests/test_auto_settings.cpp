@@ -135,3 +135,98 @@ TEST_CASE("auto settings: modes with omega dt > 2 are counted as unresolved by t
     CHECK(mode_resolution(**m, 1e-6)[0].resolved == R.modes());  // tiny step: all resolved
     CHECK(mode_resolution(**m, 10.0)[0].resolved == 0);          // huge step: none
 }
+
+// ---- the subcommands of this work, end to end (bench, tradeoff, autobake, atlas) ----------
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+namespace {
+struct ToolRun {
+    int status = -1;
+    std::string out;
+};
+ToolRun run_tool(const std::string& args) {
+    const std::string cmd = std::string(HM_TOOL_PATH) + " " + args + " 2>&1";
+    ToolRun r;
+    FILE* p = popen(cmd.c_str(), "r");
+    REQUIRE(p);
+    std::array<char, 4096> buf{};
+    size_t n;
+    while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
+    const int st = pclose(p);
+    r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+    return r;
+}
+std::string tmp_path(const std::string& name) { return (std::filesystem::temp_directory_path() / name).string(); }
+bool is_png(const std::string& path) {
+    std::ifstream f(path, std::ios::binary);
+    char m[8] = {};
+    f.read(m, 8);
+    return f && m[0] == '\x89' && m[1] == 'P' && m[2] == 'N' && m[3] == 'G';
+}
+}  // namespace
+
+TEST_CASE("cli: bench, tradeoff (+ --replot), autobake and atlas run and write what they say") {
+    const std::string scene = hmtest::path_in(HM_SCENE_DIR, "bar_cantilever.json");
+    {
+        const std::string js = tmp_path("hm_bench.json");
+        const auto r = run_tool("bench --mesh bar1 --modes 10 --frames 5 --warmup 1 --backend cpu --data " +
+                                std::string(HM_MESH_DATA) + " --json " + js);
+        REQUIRE_MESSAGE(r.status == 0, r.out);
+        CHECK(r.out.find("| bar1 |") != std::string::npos);
+        std::ifstream f(js);
+        const auto j = nlohmann::json::parse(f);
+        REQUIRE(j["rows"].size() == 1);
+        CHECK(j["rows"][0]["cpu"]["ok"].get<bool>());
+        CHECK(j["rows"][0]["cpu"]["fps"].get<double>() > 0);
+        CHECK(j["rows"][0]["cpu_ratio"].get<double>() > 0);
+        CHECK(j["rows"][0]["modes"].get<int>() == 10);
+    }
+    {
+        const std::string dir = tmp_path("hm_tradeoff_png"), js = tmp_path("hm_tradeoff.json");
+        std::filesystem::remove_all(dir);
+        const auto r = run_tool("tradeoff " + scene + " --frames 6 --reps 1 --modes 5 10 --quiet --json " + js +
+                                " --png-dir " + dir);
+        REQUIRE_MESSAGE(r.status == 0, r.out);
+        std::ifstream f(js);
+        const auto j = nlohmann::json::parse(f);
+        CHECK(j["rows"].size() >= 12);  // baseline, 2 modes, 4 dt, 2 integrators, 2 masses, 2 paths, 2 warping
+        for (const auto& row : j["rows"]) CHECK(row["ok"].get<bool>());
+        for (const char* p : {"_pareto.png", "_pareto_fine.png", "_modes.png"}) {
+            const std::string png = dir + "/tradeoff_bar_cantilever" + p;
+            CHECK_MESSAGE(is_png(png), png);
+            CHECK(std::filesystem::file_size(png) < 100 * 1024);
+        }
+        std::filesystem::remove_all(dir);
+        REQUIRE(run_tool("tradeoff --replot " + js + " --png-dir " + dir).status == 0);
+        CHECK(is_png(dir + "/tradeoff_bar_cantilever_modes.png"));
+    }
+    {
+        const std::string model = tmp_path("hm_auto.hmodel"), rep = tmp_path("hm_auto.json");
+        const auto r = run_tool("autobake " + scene + " --error-budget 0.02 --frames 10 --reps 1 --quiet -o " + model +
+                                " --report " + rep);
+        REQUIRE_MESSAGE(r.status == 0, r.out);
+        auto m = load_model(model);
+        REQUIRE_MESSAGE(m.is_ok(), m.message());
+        std::ifstream f(rep);
+        const auto j = nlohmann::json::parse(f);
+        CHECK(j["budget"]["met"].get<bool>());
+        CHECK(j["measured"]["rms_mean"].get<double>() <= 0.02);
+        CHECK(m->regions[0].modes() == j["choice"]["modes"].get<int>());
+        CHECK(run_tool("autobake " + scene + " --error-budget 0.01 --frame-budget-ms 1 -o " + model).status != 0);
+        CHECK(run_tool("autobake " + scene + " -o " + model).status == 2);
+    }
+    {
+        const std::string md = tmp_path("hm_atlas.md");
+        const auto r = run_tool("atlas --only base --quiet --md " + md);
+        REQUIRE_MESSAGE(r.status == 0, r.out);
+        std::ifstream f(md);
+        const std::string text((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+        CHECK(text.find("| base |") != std::string::npos);
+        CHECK(text.find("| ok |") != std::string::npos);
+    }
+}

@@ -85,6 +85,11 @@ RigidModes rigid_modes(const std::vector<Eigen::Vector3d>& X, const Eigen::Spars
         int rank = 0;
         for (int i = 0; i < s.size(); ++i)
             if (s[i] > 1e-8 * s[0]) ++rank;
+        if (rank >= 6) {  // fully held by its anchors: no rigid modes
+            out.phi.setZero(3 * n, 0);
+            out.rot.setZero(3, 0);
+            return out;
+        }
         Eigen::MatrixXd Nn = svd.matrixV().rightCols(6 - rank);
         Nn.bottomRows(3) /= L;
         N = Nn;

@@ -5,6 +5,7 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
+#include "cli/auto_settings.hpp"
 #include "cli/commands.hpp"
 #include "hybridmodal/bake.hpp"
 
@@ -18,10 +19,45 @@ struct BakeArgs {
     std::vector<double> anchor_boxes;
     bool lumped = false, quiet = false;
     int max_constrained = -1;
+    double error_budget = -1, frame_budget_ms = -1;
 };
+
+// --error-budget / --frame-budget-ms: measure against the full-space reference and
+// pick the modes, render path and interface cap (cli/auto_settings.hpp).
+int run_budget_bake(const BakeArgs& a) {
+    auto c = SceneCase::load(a.input);
+    if (!c) {
+        std::cerr << "hybridmodal bake: " << c.message() << "\n";
+        return 1;
+    }
+    AutoOptions opt;
+    if (!a.quiet) opt.log = [](const std::string& s) { std::cerr << "[bake budget] " << s << "\n"; };
+    auto ch = choose_settings(*c, AutoBudget{a.error_budget, a.frame_budget_ms}, opt);
+    if (!ch) {
+        std::cerr << "hybridmodal bake: " << ch.message() << "\n";
+        return 1;
+    }
+    if (auto st = save_model(*ch->model, a.output); !st) {
+        std::cerr << "hybridmodal bake: " << st.message() << "\n";
+        return 1;
+    }
+    std::cout << to_json(*ch).dump(2) << "\n";
+    return ch->budget_met ? 0 : 1;
+}
 
 int run_bake(const BakeArgs& a) {
     const std::string ext = std::filesystem::path(a.input).extension().string();
+    if (a.error_budget > 0 || a.frame_budget_ms > 0) {
+        if (ext != ".json") {
+            std::cerr << "hybridmodal bake: --error-budget / --frame-budget-ms need a scene file (.json)\n";
+            return 1;
+        }
+        if (a.error_budget > 0 && a.frame_budget_ms > 0) {
+            std::cerr << "hybridmodal bake: give either --error-budget or --frame-budget-ms, not both\n";
+            return 1;
+        }
+        return run_budget_bake(a);
+    }
     SceneDesc scene;
     if (ext == ".json") {
         auto s = load_scene(a.input);
@@ -174,6 +210,9 @@ void add_bake(CLI::App& app, int& rc) {
     c->add_option("--anchor-box", a->anchor_boxes, "x0 y0 z0 x1 y1 z1: fix the nodes inside (repeatable)")->expected(6)->take_all();
     c->add_option("--max-constrained-nodes", a->max_constrained, "constrained nodes per interface (override)");
     c->add_flag("--lumped", a->lumped, "lumped mass matrix");
+    c->add_option("--error-budget", a->error_budget,
+                  "pick the fewest modes whose RMS error vs the full-space reference is below this fraction of the bbox diagonal");
+    c->add_option("--frame-budget-ms", a->frame_budget_ms, "pick the most accurate setting whose frame time fits [ms]");
     c->add_flag("-q,--quiet", a->quiet, "no progress output");
     c->callback([a, &rc] { rc = run_bake(*a); });
 }

@@ -183,6 +183,13 @@ int run_bench(const BenchArgs& a) {
         r.material = "m";
         r.modes = k;
         scene.regions.push_back(r);
+        if (!std::filesystem::exists(row.path)) {
+            row.error = "mesh '" + mesh_arg + "' not found (looked for it as a path and in '" + a.data +
+                        "'; run from the source tree or pass --data DIR)";
+            std::cerr << "[bench] " << row.error << "\n";
+            rows.push_back(row);
+            continue;
+        }
         auto mesh = read_tet_mesh(row.path);
         if (!mesh) {
             row.error = mesh.message();

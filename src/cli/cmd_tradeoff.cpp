@@ -68,7 +68,7 @@ nlohmann::json row_json(const Row& r) {
     return j;
 }
 
-const uint32_t kColors[] = {0x1f77b4, 0xd62728, 0x2ca02c, 0x9467bd, 0xff7f0e, 0x8c564b, 0xe377c2, 0x17becf};
+const uint32_t kColors[] = {0x1f77b4, 0xd62728, 0x2ca02c, 0x9467bd, 0xff7f0e, 0x8c564b, 0xe377c2, 0x17becf, 0xbcbd22, 0x393b79};
 
 // A number of a row; NaN where the JSON holds null (inf and NaN are written as null).
 double num(const nlohmann::json& r, const std::string& key) {
@@ -104,7 +104,7 @@ plot::Plot pareto_plot(const nlohmann::json& j, const std::string& key, const st
     for (size_t ki = 0; ki < knobs.size(); ++ki) {
         plot::Series s;
         s.label = knobs[ki];
-        s.rgb = kColors[ki % 8];
+        s.rgb = kColors[ki % 10];
         s.marker = static_cast<int>(ki % 3);
         for (const auto& r : j["rows"]) {
             if (r["knob"] != knobs[ki]) continue;
