@@ -76,6 +76,9 @@ Eigen::VectorXd reduced_force(const Body& body, const Eigen::Vector3d& gravity_m
                               const Eigen::Vector3d& accel = Eigen::Vector3d::Zero(),
                               const Eigen::Vector3d& omega = Eigen::Vector3d::Zero());
 
+/// Model-space position of one node copy (the same maths as copy_positions, one node).
+Eigen::Vector3d copy_position(const Body& body, int copy);
+
 /// Sets desc.transform from the frame.
 void sync_transform(Body& body);
 /// Initialises the frame of a floating body from desc (transform, velocities).

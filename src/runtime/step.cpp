@@ -138,13 +138,10 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
                     om = Eigen::Vector3d::Zero();
     if (b.floating) {
         if (b.desc.gravity) F_l += m.frame_mass * g_model;
-        if (!b.forces.empty()) {
-            std::vector<double> cp;
-            copy_positions(b, cp);
-            for (const auto& [c, F] : b.forces) {
-                F_l += F;
-                tau_l += (Eigen::Map<const Eigen::Vector3d>(&cp[3 * c]) - m.frame_com).cross(F);
-            }
+        // Torque of the point forces about the com: only their nodes are reconstructed.
+        for (const auto& [c, F] : b.forces) {
+            F_l += F;
+            tau_l += (copy_position(b, c) - m.frame_com).cross(F);
         }
         acc = F_l / m.frame_mass;
         om = Rt.transpose() * b.frame.omega();
@@ -279,11 +276,7 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
         int count = 0;
         for (const Manip* c : manips) {
             if (c->kind != Manip::Kind::Position || c->stiffness > 0) continue;
-            const auto& R = m.regions[c->region];
-            const Eigen::VectorXd qr = b.q.segment(R.offset, R.modes());
-            Eigen::Vector3d u = R.phi.middleRows(3 * c->local, 3) * qr;
-            if (b.desc.warping && R.modes()) u = warp::apply_W<double>(Eigen::Vector3d(R.psi.middleRows(3 * c->local, 3) * qr), u);
-            shift += c->target - b.desc.transform * (m.rest_positions[c->node] + u);
+            shift += c->target - b.desc.transform * copy_position(b, m.regions[c->region].copy_offset + c->local);
             ++count;
         }
         if (count > 0) {
