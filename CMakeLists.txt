@@ -61,6 +61,19 @@ if(HM_WITH_VULKAN)
   target_compile_definitions(hybridmodal PUBLIC HM_HAS_VULKAN=1)
 endif()
 
+# ---- renderer of the tools (`hybridmodal render`, the viewer; not installed) ------
+if(HM_WITH_VULKAN AND HM_BUILD_TOOLS)
+  file(GLOB HM_RENDER_SOURCES CONFIGURE_DEPENDS src/render/*.cpp)
+  add_library(hybridmodal_render STATIC ${HM_RENDER_SOURCES})
+  file(GLOB HM_RENDER_SHADERS CONFIGURE_DEPENDS shaders/render/*.vert shaders/render/*.frag)
+  hm_embed_shaders(hybridmodal_render "${HM_RENDER_SHADERS}" OUTPUT_DIR hm_render_shaders
+                   HEADER hybridmodal_render_shaders.hpp)
+  target_include_directories(hybridmodal_render PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+  target_compile_options(hybridmodal_render PRIVATE ${HM_WARNINGS})
+  target_link_libraries(hybridmodal_render PUBLIC hybridmodal Vulkan::Headers PRIVATE ${CMAKE_DL_LIBS})
+  target_compile_definitions(hybridmodal_render PUBLIC HM_HAS_RENDER=1)
+endif()
+
 # ---- tool --------------------------------------------------------------------
 if(HM_BUILD_TOOLS)
   file(GLOB HM_CLI_SOURCES CONFIGURE_DEPENDS src/cli/*.cpp)
@@ -69,7 +82,28 @@ if(HM_BUILD_TOOLS)
   target_include_directories(hybridmodal_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   target_compile_options(hybridmodal_cli PRIVATE ${HM_WARNINGS})
   target_link_libraries(hybridmodal_cli PRIVATE hybridmodal CLI11::CLI11 nlohmann_json::nlohmann_json)
+  if(TARGET hybridmodal_render)
+    target_link_libraries(hybridmodal_cli PRIVATE hybridmodal_render)
+  endif()
   install(TARGETS hybridmodal_cli RUNTIME DESTINATION bin)
+endif()
+
+# ---- viewer (`hybridmodal view`): Vulkan + the tool + the renderer + GLFW ---------
+set(HM_VIEWER_BUILT OFF)
+if(HM_WITH_VULKAN AND HM_BUILD_TOOLS AND TARGET hybridmodal_render)
+  find_package(glfw3 3.3 CONFIG QUIET)
+  if(glfw3_FOUND)
+    file(GLOB HM_VIEWER_SOURCES CONFIGURE_DEPENDS src/viewer/*.cpp)
+    add_library(hybridmodal_viewer STATIC ${HM_VIEWER_SOURCES})
+    target_include_directories(hybridmodal_viewer PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+    target_compile_options(hybridmodal_viewer PRIVATE ${HM_WARNINGS})
+    target_link_libraries(hybridmodal_viewer PUBLIC hybridmodal hybridmodal_render glfw PRIVATE nlohmann_json::nlohmann_json)
+    target_link_libraries(hybridmodal_cli PRIVATE hybridmodal_viewer)
+    target_compile_definitions(hybridmodal_cli PRIVATE HM_HAS_VIEWER=1)
+    set(HM_VIEWER_BUILT ON)
+  else()
+    message(STATUS "GLFW 3 not found (libglfw3-dev): `hybridmodal view` is built as a stub")
+  endif()
 endif()
 
 # ---- install + package config -----------------------------------------------

@@ -5,6 +5,7 @@ set -eu
 PKGS="build-essential cmake pkg-config ccache git
   libeigen3-dev libspectra-dev libassimp-dev doctest-dev nlohmann-json3-dev libcli11-dev libstb-dev
   libvulkan-dev glslang-tools spirv-tools vulkan-validationlayers mesa-vulkan-drivers libvulkan-volk-dev vulkan-tools
+  libglfw3-dev xvfb xauth
   clang libclang-rt-14-dev"
 missing=""
 for p in $PKGS; do

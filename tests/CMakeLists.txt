@@ -13,8 +13,33 @@ target_link_libraries(hm_tests PRIVATE hybridmodal doctest::doctest nlohmann_jso
 if(HM_WITH_VULKAN)
   target_link_libraries(hm_tests PRIVATE Vulkan::Vulkan)
 endif()
+if(TARGET hybridmodal_render)
+  target_link_libraries(hm_tests PRIVATE hybridmodal_render)
+endif()
 add_test(NAME hm_tests COMMAND hm_tests)
 set_tests_properties(hm_tests PROPERTIES TIMEOUT 1500)
 if(TARGET hybridmodal_cli)
   add_dependencies(hm_tests hybridmodal_cli)
+endif()
+
+# `hybridmodal view` end to end under Xvfb (tests/viewer/run_viewer_test.sh), when the
+# viewer is built (GLFW found) and xvfb-run is installed.
+if(HM_VIEWER_BUILT)
+  find_program(XVFB_RUN xvfb-run)
+  add_executable(check_viewer_run viewer/check_viewer_run.cpp)
+  target_compile_options(check_viewer_run PRIVATE ${HM_WARNINGS})
+  target_link_libraries(check_viewer_run PRIVATE nlohmann_json::nlohmann_json)
+  if(XVFB_RUN)
+    add_test(NAME viewer_xvfb
+      COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/viewer/run_viewer_test.sh $<TARGET_FILE:hybridmodal_cli>
+              $<TARGET_FILE:check_viewer_run> ${CMAKE_SOURCE_DIR}/scenes/bar_hybrid.json ${CMAKE_CURRENT_BINARY_DIR}/viewer_run)
+    set_tests_properties(viewer_xvfb PROPERTIES TIMEOUT 180)
+    # The same with the CPU backend (host vertices uploaded every frame).
+    add_test(NAME viewer_xvfb_cpu
+      COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/viewer/run_viewer_test.sh $<TARGET_FILE:hybridmodal_cli>
+              $<TARGET_FILE:check_viewer_run> ${CMAKE_SOURCE_DIR}/scenes/bar_hybrid.json ${CMAKE_CURRENT_BINARY_DIR}/viewer_run_cpu)
+    set_tests_properties(viewer_xvfb_cpu PROPERTIES TIMEOUT 180 ENVIRONMENT "HM_VIEW_EXTRA=--backend cpu")
+  else()
+    message(STATUS "xvfb-run not found: the viewer test (viewer_xvfb) is not registered")
+  endif()
 endif()

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli/commands.hpp"
+#include "cli/scene_actions.hpp"
 #include "hybridmodal/bake.hpp"
 #include "hybridmodal/world.hpp"
 #ifdef HM_HAS_VULKAN
@@ -23,16 +24,6 @@ struct SimArgs {
     double dt = 0;
     bool no_warp = false;
 };
-
-Status check_model_matches(const Model& m, const SceneDesc& s) {
-    if (m.regions.size() != s.regions.size())
-        return Status::error("model has " + std::to_string(m.regions.size()) + " regions, the scene " + std::to_string(s.regions.size()));
-    for (size_t r = 0; r < s.regions.size(); ++r)
-        if (m.regions[r].name != s.regions[r].name)
-            return Status::error("model region " + std::to_string(r) + " is '" + m.regions[r].name + "', the scene's is '" +
-                                 s.regions[r].name + "'");
-    return Status::ok();
-}
 
 void write_obj(const std::string& path, const HostVertices& hv, const Model& m) {
     std::ofstream f(path);
@@ -95,72 +86,21 @@ int run_simulate(const SimArgs& a) {
         std::cerr << "hybridmodal simulate: --backend must be cpu or vulkan\n";
         return 1;
     }
-    BodyDesc bd;
-    bd.integrator = sim.integrator;
-    bd.alpha = sim.alpha;
-    bd.beta = sim.beta;
-    bd.warping = sim.warping;
-    {
-        // Initial state about the centre of mass (free bodies): rotation about the com, then placed.
-        const auto& in = scene.initial;
-        const double angle = in.rotation.norm();
-        const Eigen::Matrix3d R = angle > 0 ? Eigen::AngleAxisd(angle, in.rotation / angle).toRotationMatrix()
-                                            : Eigen::Matrix3d::Identity();
-        const Eigen::Vector3d c = m.frame_com;
-        const Eigen::Vector3d target = in.position ? *in.position : c;
-        bd.transform.linear() = R;
-        bd.transform.translation() = target - R * c;
-        bd.linear_velocity = in.velocity;
-        bd.angular_velocity = in.angular_velocity;
-        if (!m.floating && (in.velocity.norm() > 0 || in.angular_velocity.norm() > 0))
-            std::cerr << "hybridmodal simulate: warning: initial velocities ignored: the body is anchored\n";
-    }
+    std::string velocity_warning;
+    const BodyDesc bd = scene_body_desc(scene, sim, m, &velocity_warning);
+    if (!velocity_warning.empty()) std::cerr << "hybridmodal simulate: warning: " << velocity_warning << "\n";
     auto body = world.create_body(shared, bd);
     if (!body) {
         std::cerr << "hybridmodal simulate: " << body.message() << "\n";
         return 1;
     }
     // Resolve actions.
-    struct Live {
-        const ActionDesc* a;
-        std::vector<int> nodes;
-        ConstraintId c;
-        int region = -1;
-    };
-    std::vector<Live> live;
-    for (const auto& act : scene.actions) {
-        Live l{&act, {}, {}, -1};
-        if (act.type == ActionDesc::Type::Force) {
-            for (size_t i = 0; i < m.rest_positions.size(); ++i)
-                if (act.box.contains(m.rest_positions[i])) l.nodes.push_back(static_cast<int>(i));
-            if (l.nodes.empty()) std::cerr << "hybridmodal simulate: warning: a force action's box holds no nodes\n";
-        } else if (act.type == ActionDesc::Type::Drag) {
-            int best = 0;
-            for (size_t i = 0; i < m.rest_positions.size(); ++i)
-                if ((m.rest_positions[i] - act.near).norm() < (m.rest_positions[best] - act.near).norm()) best = static_cast<int>(i);
-            l.nodes.push_back(best);
-            const double k = act.soft ? (act.stiffness > 0 ? act.stiffness : 1e3) : 0.0;
-            auto c = world.add_position_constraint(*body, best, eval_keys(act.keys, 0.0), k);
-            if (!c) {
-                std::cerr << "hybridmodal simulate: " << c.message() << "\n";
-                return 1;
-            }
-            l.c = *c;
-        } else {
-            for (size_t r = 0; r < m.regions.size(); ++r)
-                if (m.regions[r].name == act.region) l.region = static_cast<int>(r);
-            if (l.region < 0) {
-                std::cerr << "hybridmodal simulate: orient action: no region '" << act.region << "'\n";
-                return 1;
-            }
-            auto c = world.add_region_orientation_constraint(*body, l.region, eval_keys(act.keys, 0.0));
-            if (!c) {
-                std::cerr << "hybridmodal simulate: " << c.message() << "\n";
-                return 1;
-            }
-            l.c = *c;
-        }
-        live.push_back(std::move(l));
+    SceneActions actions;
+    if (auto st = actions.attach(world, *body, m, scene,
+                                 [](const std::string& w) { std::cerr << "hybridmodal simulate: warning: " << w << "\n"; });
+        !st) {
+        std::cerr << "hybridmodal simulate: " << st.message() << "\n";
+        return 1;
     }
     if (!a.obj_dir.empty()) std::filesystem::create_directories(a.obj_dir);
     std::vector<double> step_ms, frame_ms;
@@ -187,15 +127,8 @@ int run_simulate(const SimArgs& a) {
         traj["frames"].push_back(std::move(f));
     };
     for (int frame = 1; frame <= a.frames; ++frame) {
-        const double t0 = (frame - 1) * sim.dt, t1 = frame * sim.dt;
-        for (auto& l : live) {
-            if (l.a->type == ActionDesc::Type::Force) {
-                if (t0 >= l.a->start && t0 < l.a->end)
-                    for (int n : l.nodes) world.add_node_force(*body, n, l.a->force);
-            } else {
-                world.set_constraint_target(l.c, eval_keys(l.a->keys, t1));
-            }
-        }
+        const double t1 = frame * sim.dt;
+        actions.apply(world, *body, frame, sim.dt);
         const auto c0 = std::chrono::steady_clock::now();
         if (auto st = world.step(sim.dt); !st) {
             std::cerr << "hybridmodal simulate: frame " << frame << ": " << st.message() << "\n";

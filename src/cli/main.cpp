@@ -14,6 +14,8 @@ int main(int argc, char** argv) {
     hm::cli::add_simulate(app, rc);
     hm::cli::add_devices(app, rc);
     hm::cli::add_bench(app, rc);
+    hm::cli::add_render(app, rc);
+    hm::cli::add_view(app, rc);
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

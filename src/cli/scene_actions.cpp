@@ -1,0 +1,83 @@
+// Scene initial state + actions on a World body (see scene_actions.hpp).
+#include "cli/scene_actions.hpp"
+
+namespace hm::cli {
+
+Status check_model_matches(const Model& m, const SceneDesc& s) {
+    if (m.regions.size() != s.regions.size())
+        return Status::error("model has " + std::to_string(m.regions.size()) + " regions, the scene " +
+                             std::to_string(s.regions.size()));
+    for (size_t r = 0; r < s.regions.size(); ++r)
+        if (m.regions[r].name != s.regions[r].name)
+            return Status::error("model region " + std::to_string(r) + " is '" + m.regions[r].name +
+                                 "', the scene's is '" + s.regions[r].name + "'");
+    return Status::ok();
+}
+
+BodyDesc scene_body_desc(const SceneDesc& scene, const SimulationDesc& sim, const Model& m, std::string* warning) {
+    BodyDesc bd;
+    bd.integrator = sim.integrator;
+    bd.alpha = sim.alpha;
+    bd.beta = sim.beta;
+    bd.warping = sim.warping;
+    // Initial state about the centre of mass (free bodies): rotation about the com, then placed.
+    const auto& in = scene.initial;
+    const double angle = in.rotation.norm();
+    const Eigen::Matrix3d R =
+        angle > 0 ? Eigen::AngleAxisd(angle, in.rotation / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();
+    const Eigen::Vector3d c = m.frame_com;
+    const Eigen::Vector3d target = in.position ? *in.position : c;
+    bd.transform.linear() = R;
+    bd.transform.translation() = target - R * c;
+    bd.linear_velocity = in.velocity;
+    bd.angular_velocity = in.angular_velocity;
+    if (warning && !m.floating && (in.velocity.norm() > 0 || in.angular_velocity.norm() > 0))
+        *warning = "initial velocities ignored: the body is anchored";
+    return bd;
+}
+
+Status SceneActions::attach(World& world, BodyId body, const Model& m, const SceneDesc& scene,
+                            const std::function<void(const std::string&)>& warn) {
+    live_.clear();
+    for (const auto& act : scene.actions) {
+        Live l{act, {}, {}, -1};
+        if (act.type == ActionDesc::Type::Force) {
+            for (size_t i = 0; i < m.rest_positions.size(); ++i)
+                if (act.box.contains(m.rest_positions[i])) l.nodes.push_back(static_cast<int>(i));
+            if (l.nodes.empty() && warn) warn("a force action's box holds no nodes");
+        } else if (act.type == ActionDesc::Type::Drag) {
+            int best = 0;
+            for (size_t i = 0; i < m.rest_positions.size(); ++i)
+                if ((m.rest_positions[i] - act.near).norm() < (m.rest_positions[best] - act.near).norm())
+                    best = static_cast<int>(i);
+            l.nodes.push_back(best);
+            const double k = act.soft ? (act.stiffness > 0 ? act.stiffness : 1e3) : 0.0;
+            auto c = world.add_position_constraint(body, best, eval_keys(act.keys, 0.0), k);
+            if (!c) return c.status();
+            l.c = *c;
+        } else {
+            for (size_t r = 0; r < m.regions.size(); ++r)
+                if (m.regions[r].name == act.region) l.region = static_cast<int>(r);
+            if (l.region < 0) return Status::error("orient action: no region '" + act.region + "'");
+            auto c = world.add_region_orientation_constraint(body, l.region, eval_keys(act.keys, 0.0));
+            if (!c) return c.status();
+            l.c = *c;
+        }
+        live_.push_back(std::move(l));
+    }
+    return Status::ok();
+}
+
+void SceneActions::apply(World& world, BodyId body, int frame, double dt) const {
+    const double t0 = (frame - 1) * dt, t1 = frame * dt;
+    for (const auto& l : live_) {
+        if (l.action.type == ActionDesc::Type::Force) {
+            if (t0 >= l.action.start && t0 < l.action.end)
+                for (int n : l.nodes) world.add_node_force(body, n, l.action.force);
+        } else {
+            world.set_constraint_target(l.c, eval_keys(l.action.keys, t1));
+        }
+    }
+}
+
+}  // namespace hm::cli

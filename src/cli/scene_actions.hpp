@@ -1,0 +1,46 @@
+// The scene's initial state and actions applied to a World body, shared by
+// `simulate` and `render` (one definition of how a scene drives a body):
+//  * the BodyDesc from the simulation settings and `initial` (rotation about the
+//    centre of mass, position, initial velocities of a free body);
+//  * force actions: the force on every node whose rest position is in the box,
+//    on the frames whose start time t0 = (frame - 1) dt lies in [start, end);
+//  * drag actions: a position constraint (hard, or soft with `stiffness`) on the
+//    node nearest `near`, its target keyed at the end time t1 = frame * dt;
+//  * orient actions: a region orientation constraint keyed at t1.
+// (scene_runner.cpp has its own variant for the reference comparison.)
+#pragma once
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "hybridmodal/hybridmodal.hpp"
+
+namespace hm::cli {
+
+/// The model's regions match the scene's (count and names), else an error saying which.
+Status check_model_matches(const Model& m, const SceneDesc& s);
+
+/// BodyDesc of the scene's body. `warning` (may be null) gets a message when the
+/// scene gives initial velocities to an anchored body (they are ignored).
+BodyDesc scene_body_desc(const SceneDesc& scene, const SimulationDesc& sim, const Model& m, std::string* warning);
+
+class SceneActions {
+public:
+    /// Resolves the scene's actions on `body` and adds their constraints (targets at t = 0).
+    /// Warnings (a force box without nodes) go to `warn` if given.
+    Status attach(World& world, BodyId body, const Model& m, const SceneDesc& scene,
+                  const std::function<void(const std::string&)>& warn = {});
+    /// Call before stepping from frame - 1 to frame (frame >= 1) with step dt.
+    void apply(World& world, BodyId body, int frame, double dt) const;
+
+private:
+    struct Live {
+        ActionDesc action;
+        std::vector<int> nodes;
+        ConstraintId c;
+        int region = -1;
+    };
+    std::vector<Live> live_;
+};
+
+}  // namespace hm::cli
