@@ -1,0 +1,361 @@
+// The viewer's simulation: scene actions (as cmd_simulate.cpp plays them), user
+// constraints, reset and background rebakes.
+#include "viewer/viewer_sim.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace hm::viewer {
+namespace {
+
+constexpr double kSoftDrag = 1e3;  // the default soft-drag stiffness of `simulate`
+
+Eigen::Matrix3d rot(const Eigen::Vector3d& w) {
+    const double a = w.norm();
+    return a > 0 ? Eigen::AngleAxisd(a, w / a).toRotationMatrix() : Eigen::Matrix3d::Identity();
+}
+
+Eigen::Vector3d log_rot(const Eigen::Matrix3d& R) {
+    const Eigen::AngleAxisd aa(R);
+    return aa.angle() * aa.axis();
+}
+
+}  // namespace
+
+Result<std::unique_ptr<ViewerSim>> ViewerSim::create(const std::string& scene_path, const std::string& model_path,
+                                                     std::unique_ptr<ReconstructionBackend> backend) {
+    auto sc = load_scene(scene_path);
+    if (!sc) return sc.status();
+    std::unique_ptr<ViewerSim> s(new ViewerSim());
+    s->scene_ = std::move(sc.value());
+    Result<Model> m = model_path.empty() ? bake_scene(s->scene_) : load_model(model_path);
+    if (!m) return m.status();
+    if (m->regions.size() != s->scene_.regions.size())
+        return Result<std::unique_ptr<ViewerSim>>::failure(model_path + " does not match " + scene_path + ": " +
+                                                           std::to_string(m->regions.size()) + " regions, the scene has " +
+                                                           std::to_string(s->scene_.regions.size()));
+    for (size_t r = 0; r < m->regions.size(); ++r)
+        if (m->regions[r].name != s->scene_.regions[r].name)
+            return Result<std::unique_ptr<ViewerSim>>::failure(model_path + " does not match " + scene_path + ": region " +
+                                                               std::to_string(r) + " is '" + m->regions[r].name +
+                                                               "', the scene's is '" + s->scene_.regions[r].name + "'");
+    s->model_ = std::make_shared<const Model>(std::move(m.value()));
+    // The mode counts the rebakes start from: the scene's, or the model's for "all" / a loaded model.
+    for (size_t r = 0; r < s->scene_.regions.size(); ++r) {
+        auto& R = s->scene_.regions[r];
+        if (R.kind == RegionKind::Deformable && (R.all_modes || !model_path.empty())) {
+            R.modes = std::max(1, s->model_->regions[r].modes() - s->model_->regions[r].rigid_modes);
+            R.all_modes = false;
+        }
+    }
+    WorldDesc wd;
+    wd.gravity = s->scene_.simulation.gravity;
+    wd.threads = 1;  // one body: nothing to run in parallel
+    s->world_ = World(wd);
+    if (backend) s->world_.set_backend(std::move(backend));
+    s->warping_ = s->scene_.simulation.warping;
+    if (auto st = s->create_body(std::nullopt); !st) return st;
+    if (auto st = s->start_actions(); !st) return st;
+    return s;
+}
+
+ViewerSim::~ViewerSim() {
+    if (bake_thread_.joinable()) bake_thread_.join();
+}
+
+Status ViewerSim::create_body(const std::optional<FrameState>& keep) {
+    const Model& m = *model_;
+    const SimulationDesc& sim = scene_.simulation;
+    BodyDesc bd;
+    bd.integrator = sim.integrator;
+    bd.alpha = sim.alpha;
+    bd.beta = sim.beta;
+    bd.warping = warping_;
+    if (keep && keep->floating && m.floating) {
+        const Eigen::Matrix3d R = keep->orientation.toRotationMatrix();
+        bd.transform.linear() = R;
+        bd.transform.translation() = keep->position - R * m.frame_com;
+        bd.linear_velocity = keep->velocity;
+        bd.angular_velocity = keep->angular_velocity;
+    } else if (keep) {
+        bd.transform = desc_.transform;  // anchored: the same placement
+    } else {
+        const auto& in = scene_.initial;
+        const Eigen::Matrix3d R = rot(in.rotation);
+        const Eigen::Vector3d target = in.position ? *in.position : m.frame_com;
+        bd.transform.linear() = R;
+        bd.transform.translation() = target - R * m.frame_com;
+        if (m.floating) {
+            bd.linear_velocity = in.velocity;
+            bd.angular_velocity = in.angular_velocity;
+        }
+    }
+    auto b = world_.create_body(model_, bd);
+    if (!b) return b.status();
+    body_ = *b;
+    desc_ = bd;
+    return Status::ok();
+}
+
+Status ViewerSim::start_actions() {
+    live_.clear();
+    actions_on_ = true;
+    const Model& m = *model_;
+    for (const auto& act : scene_.actions) {
+        LiveAction l;
+        l.a = &act;
+        if (act.type == ActionDesc::Type::Force) {
+            for (size_t i = 0; i < m.rest_positions.size(); ++i)
+                if (act.box.contains(m.rest_positions[i])) l.nodes.push_back(static_cast<int>(i));
+        } else if (act.type == ActionDesc::Type::Drag) {
+            int best = 0;
+            for (size_t i = 0; i < m.rest_positions.size(); ++i)
+                if ((m.rest_positions[i] - act.near).norm() < (m.rest_positions[best] - act.near).norm())
+                    best = static_cast<int>(i);
+            l.nodes.push_back(best);
+            const double k = act.soft ? (act.stiffness > 0 ? act.stiffness : kSoftDrag) : 0.0;
+            auto c = world_.add_position_constraint(body_, best, eval_keys(act.keys, action_time_), k);
+            if (!c) return Status::error(scene_.path + ": drag action: " + c.message());
+            l.c = *c;
+        } else {
+            for (size_t r = 0; r < m.regions.size(); ++r)
+                if (m.regions[r].name == act.region) l.region = static_cast<int>(r);
+            if (l.region < 0) return Status::error(scene_.path + ": orient action: no region '" + act.region + "'");
+            auto c = world_.add_region_orientation_constraint(body_, l.region, eval_keys(act.keys, action_time_));
+            if (!c) return Status::error(scene_.path + ": orient action: " + c.message());
+            l.c = *c;
+        }
+        live_.push_back(std::move(l));
+    }
+    return Status::ok();
+}
+
+void ViewerSim::stop_actions() {
+    for (auto& l : live_)
+        if (!l.c.is_null() && world_.is_valid(l.c)) world_.remove_constraint(l.c);
+    live_.clear();
+    actions_on_ = false;
+}
+
+Status ViewerSim::set_actions(bool on) {
+    if (on == actions_on_) return Status::ok();
+    if (!on) {
+        stop_actions();
+        return Status::ok();
+    }
+    if (dragging() || twisting()) return Status::error("let go of the body first");
+    return start_actions();
+}
+
+Status ViewerSim::step() {
+    const double h = dt();
+    if (actions_on_) {
+        const double t1 = action_time_ + h;
+        for (auto& l : live_) {
+            if (l.a->type == ActionDesc::Type::Force) {
+                if (action_time_ >= l.a->start && action_time_ < l.a->end)
+                    for (int n : l.nodes) world_.add_node_force(body_, n, l.a->force);
+            } else {
+                world_.set_constraint_target(l.c, eval_keys(l.a->keys, t1));
+            }
+        }
+    }
+    if (auto st = world_.step(h); !st) {
+        last_error_ = st.message();
+        return st;
+    }
+    time_ += h;
+    if (actions_on_) action_time_ += h;
+    return Status::ok();
+}
+
+Status ViewerSim::reset() {
+    end_manipulation();
+    stop_actions();
+    if (auto st = world_.destroy_body(body_); !st) return st;
+    time_ = action_time_ = 0;
+    if (auto st = create_body(std::nullopt); !st) return st;
+    return start_actions();
+}
+
+void ViewerSim::set_warping(bool on) {
+    warping_ = on;
+    world_.set_warping(body_, on);
+}
+
+bool ViewerSim::anchored(int node) const {
+    const Model& m = *model_;
+    if (node < 0 || node >= static_cast<int>(m.node_copies.size())) return false;
+    for (const auto& [r, l] : m.node_copies[node])
+        if (!m.regions[r].anchored.empty() && m.regions[r].anchored[l]) return true;
+    return false;
+}
+
+Status ViewerSim::add_drag_constraint() {
+    auto c = world_.add_position_constraint(body_, drag_node_, drag_target_, drag_soft_ ? kSoftDrag : 0.0);
+    if (!c) return c.status();
+    user_c_ = *c;
+    return Status::ok();
+}
+
+Status ViewerSim::begin_drag(int node, const Eigen::Vector3d& target, bool soft) {
+    end_manipulation();
+    if (anchored(node)) return Status::error("node " + std::to_string(node) + " is anchored");
+    stop_actions();
+    drag_node_ = node;
+    drag_soft_ = soft;
+    drag_target_ = target;
+    if (auto st = add_drag_constraint(); !st) {
+        drag_node_ = -1;
+        return st;
+    }
+    ++constraints_created_;
+    return Status::ok();
+}
+
+Status ViewerSim::move_drag(const Eigen::Vector3d& target) {
+    if (!dragging()) return Status::ok();
+    drag_target_ = target;
+    return world_.set_constraint_target(user_c_, target);
+}
+
+Eigen::Matrix3d ViewerSim::model_to_world_rotation() const {
+    auto fr = world_.frame(body_);
+    if (fr && fr->floating) return fr->orientation.toRotationMatrix();
+    return desc_.transform.linear();
+}
+
+Eigen::Vector3d ViewerSim::region_rotation(int region) const {
+    Eigen::VectorXd q, v;
+    if (!world_.get_state(body_, q, v)) return Eigen::Vector3d::Zero();
+    const RegionModel& R = model_->regions[region];
+    if (R.local_nodes() == 0 || R.modes() == 0) return Eigen::Vector3d::Zero();
+    return R.psi.topRows<3>() * q.segment(R.offset, R.modes());
+}
+
+Status ViewerSim::add_twist_constraint() {
+    auto c = world_.add_region_orientation_constraint(body_, twist_region_, twist_target_);
+    if (!c) return c.status();
+    user_c_ = *c;
+    return Status::ok();
+}
+
+Status ViewerSim::begin_twist(int region) {
+    end_manipulation();
+    if (region < 0 || region >= static_cast<int>(model_->regions.size()) ||
+        model_->regions[region].kind != RegionKind::Rigid)
+        return Status::error("not a rigid region");
+    stop_actions();
+    twist_region_ = region;
+    twist_start_ = twist_target_ = region_rotation(region);
+    if (auto st = add_twist_constraint(); !st) {
+        twist_region_ = -1;
+        return st;
+    }
+    ++constraints_created_;
+    return Status::ok();
+}
+
+Status ViewerSim::set_twist(double angle, const Eigen::Vector3d& axis) {
+    if (!twisting()) return Status::ok();
+    const Eigen::Vector3d a = model_to_world_rotation().transpose() * axis;
+    Eigen::Vector3d w = log_rot(Eigen::AngleAxisd(angle, a.normalized()).toRotationMatrix() * rot(twist_start_));
+    // The rotation vector of the same rotation nearest the last target (no jump at pi).
+    const double n = w.norm();
+    if (n > 1e-9) {
+        const Eigen::Vector3d alt = w * (1.0 - 2.0 * M_PI / n);
+        if ((alt - twist_target_).norm() < (w - twist_target_).norm()) w = alt;
+    }
+    twist_target_ = w;
+    return world_.set_constraint_target(user_c_, w);
+}
+
+void ViewerSim::end_manipulation() {
+    if (!user_c_.is_null() && world_.is_valid(user_c_)) world_.remove_constraint(user_c_);
+    user_c_ = {};
+    drag_node_ = -1;
+    twist_region_ = -1;
+}
+
+int ViewerSim::deformable_modes() const {
+    int k = 0;
+    for (const auto& R : model_->regions)
+        if (R.kind == RegionKind::Deformable) k += R.modes();
+    return k;
+}
+
+bool ViewerSim::request_modes(int direction, std::string& why) {
+    if (bake_thread_.joinable()) {
+        why = "a rebake is already running";
+        return false;
+    }
+    SceneDesc next = scene_;
+    bool changed = false;
+    for (size_t r = 0; r < next.regions.size(); ++r) {
+        auto& R = next.regions[r];
+        if (R.kind != RegionKind::Deformable) continue;
+        const RegionModel& M = model_->regions[r];
+        int free = 0;
+        for (size_t i = 0; i < M.anchored.size(); ++i) free += M.anchored[i] ? 0 : 3;
+        const int k = R.modes;
+        const int want = direction > 0 ? k + std::max(1, k / 4) : k - std::max(1, k / 5);
+        const int limit = std::max(1, std::min(free - 6, 400));  // dense-ish solves above that take long
+        R.modes = std::clamp(want, 1, std::max(1, limit));
+        R.all_modes = false;
+        changed = changed || R.modes != k;
+    }
+    if (!changed) {
+        why = direction > 0 ? "no more modes" : "at the fewest modes";
+        return false;
+    }
+    bake_done_ = false;
+    bake_result_.reset();
+    pending_scene_ = next;
+    bake_thread_ = std::thread([this, next] {
+        bake_result_.emplace(bake_scene(next));
+        bake_done_ = true;
+    });
+    return true;
+}
+
+Result<bool> ViewerSim::poll_rebake(const std::function<void(const ModelPtr&)>& before_swap) {
+    if (!bake_thread_.joinable() || !bake_done_.load()) return false;
+    bake_thread_.join();
+    Result<Model> r = std::move(*bake_result_);
+    bake_result_.reset();
+    if (!r) {
+        last_error_ = "rebake: " + r.message();
+        return Result<bool>::failure(last_error_);
+    }
+    // Keep the floating frame; the modal state of the new basis starts at rest.
+    std::optional<FrameState> keep;
+    if (auto fr = world_.frame(body_)) keep = *fr;
+    const int node = drag_node_, region = twist_region_;
+    const bool soft = drag_soft_;
+    const Eigen::Vector3d target = drag_target_, tstart = twist_start_, ttarget = twist_target_;
+    const bool actions = actions_on_;
+    end_manipulation();
+    stop_actions();
+    if (before_swap) before_swap(model_);
+    world_.destroy_body(body_);
+    model_ = std::make_shared<const Model>(std::move(r.value()));
+    scene_ = pending_scene_;
+    if (auto st = create_body(keep); !st) return st;
+    if (actions)
+        if (auto st = start_actions(); !st) return st;
+    if (node >= 0) {
+        drag_node_ = node;
+        drag_soft_ = soft;
+        drag_target_ = target;
+        if (auto st = add_drag_constraint(); !st) drag_node_ = -1;
+    } else if (region >= 0) {
+        twist_region_ = region;
+        twist_start_ = tstart;
+        twist_target_ = ttarget;
+        if (auto st = add_twist_constraint(); !st) twist_region_ = -1;
+    }
+    ++rebakes_;
+    return true;
+}
+
+}  // namespace hm::viewer
