@@ -27,7 +27,9 @@ Result<Model> bake(const TetMesh& mesh, const SurfaceMesh* surface, const SceneD
 /// Reads the scene's mesh and surface and bakes.
 Result<Model> bake_scene(const SceneDesc& scene, const BakeOptions& options = {});
 
-/// Default constrained-node cap per interface for a deformable region with k modes.
-int default_constrained_cap(int k);
+/// Default constrained-node cap per interface piece for a deformable region with
+/// k modes that is constrained by `pieces` connected interface pieces in all: the
+/// region's budget of ~0.55 k boundary rows (6 per node) is split between them.
+int default_constrained_cap(int k, int pieces = 1);
 
 }  // namespace hm

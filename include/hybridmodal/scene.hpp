@@ -96,6 +96,10 @@ struct SceneDesc {
     std::vector<RegionDesc> regions;
     std::vector<Box> anchors;
     int max_constrained_nodes = -1;  ///< per interface; -1 = default derived from the modes
+    /// "interface": {"attachment_modes": ...}: add to each deformable region, per rigid
+    /// region it touches, the 6 static shapes of the region following that rigid part
+    /// (docs/SCENE.md). Default on; false = the plain vibration basis.
+    bool attachment_modes = true;
     SimulationDesc simulation;
     std::vector<ActionDesc> actions;
     InitialState initial;

@@ -1,6 +1,7 @@
 // The bake: scene + mesh -> Model. Stages: region split, assembly, eigen solve,
 // Psi, interfaces, embedding. Each stage is timed for `hybridmodal info`.
 #include <Eigen/Dense>
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <map>
@@ -12,16 +13,25 @@
 
 namespace hm {
 
-int default_constrained_cap(int k) {
+int default_constrained_cap(int k, int pieces) {
     // 6 * cap ~ 0.55 k keeps boundary deviation low while leaving the region free (DESIGN.md 1.3;
     // measured on the hybrid bar2, 50 modes: cap 4 -> 0.49%, cap 5 -> 0.18% max deviation).
-    return std::max(1, static_cast<int>(std::lround(0.55 * k / 6.0)));
+    // The budget of 0.55 k rows is shared by every interface piece that constrains the region:
+    // a bone that cuts through a limb touches the flesh in two pieces, and each piece gets half.
+    return std::max(1, static_cast<int>(std::lround(0.55 * k / (6.0 * std::max(1, pieces)))));
 }
 
 namespace {
 
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// Local index of input node g in region R (R.nodes is sorted: bake_region builds it from an
+// ordered map), or -1 when the region does not hold the node.
+int32_t local_of(const RegionModel& R, int32_t g) {
+    const auto it = std::lower_bound(R.nodes.begin(), R.nodes.end(), g);
+    return it != R.nodes.end() && *it == g ? static_cast<int32_t>(it - R.nodes.begin()) : -1;
+}
 
 struct BakeError {
     std::string what;
@@ -161,13 +171,50 @@ void bake_region(const Model& model, RegionModel& R, const SceneDesc& scene, con
     const Eigen::MatrixXd Rf = S.transpose() * rigidPhi;
     auto em = baking::elastic_modes(Kf, Mf, Rf, k - rcols, desc.all_modes);
     if (!em) throw BakeError{where + ": " + em.message()};
-    R.phi.setZero(3 * n, k);
+    Eigen::MatrixXd elastic = S * em->phi;
+    Eigen::VectorXd lambda = em->lambda;
+    // Attachment modes: the static shapes of this region following each rigid region it
+    // touches (attachment_modes.cpp). Skipped with "all" modes (nothing to add).
+    if (scene.attachment_modes && !desc.all_modes && lambda.size() > 0) {
+        std::vector<std::vector<int>> nb_nodes;
+        std::vector<Eigen::Vector3d> centers;
+        for (size_t r2 = 0; r2 < scene.regions.size(); ++r2) {
+            if (scene.regions[r2].kind != RegionKind::Rigid) continue;
+            std::vector<uint8_t> touch(model.rest_positions.size(), 0);
+            Eigen::Vector3d c = Eigen::Vector3d::Zero();
+            int cn = 0;
+            for (size_t e = 0; e < model.tets.size(); ++e)
+                if (model.tet_region[e] == static_cast<int32_t>(r2))
+                    for (int a = 0; a < 4; ++a) {
+                        touch[model.tets[e][a]] = 1;
+                        c += model.rest_positions[model.tets[e][a]];
+                        ++cn;
+                    }
+            std::vector<int> shared_local;
+            for (int i = 0; i < n; ++i)
+                if (touch[R.nodes[i]]) shared_local.push_back(i);
+            if (shared_local.empty()) continue;
+            nb_nodes.push_back(std::move(shared_local));
+            centers.push_back(c / std::max(1, cn));
+        }
+        if (!nb_nodes.empty() && k + 6 * static_cast<int>(nb_nodes.size()) <= nf) {
+            const Eigen::MatrixXd U = baking::attachment_shapes(A.K, A.M, X, lt, R.anchored, nb_nodes, centers, 1e-8 * lambda[0]);
+            if (U.cols() > 0) {
+                auto en = baking::enrich_modes(A.K, A.M, rigidPhi, elastic, U);
+                if (!en) throw BakeError{where + ": " + en.message()};
+                elastic = std::move(en->phi);
+                lambda = std::move(en->lambda);
+            }
+        }
+    }
+    const int kt = rcols + static_cast<int>(lambda.size());
+    R.phi.setZero(3 * n, kt);
     R.phi.leftCols(rcols) = rigidPhi;
-    R.phi.rightCols(k - rcols) = S * em->phi;
-    R.eigenvalues.setZero(k);
-    R.eigenvalues.tail(k - rcols) = em->lambda;
+    R.phi.rightCols(kt - rcols) = elastic;
+    R.eigenvalues.setZero(kt);
+    R.eigenvalues.tail(kt - rcols) = lambda;
     R.rigid_modes = rcols;
-    for (int j = rcols; j < k; ++j)
+    for (int j = rcols; j < kt; ++j)
         if (!(R.eigenvalues[j] > 0))
             throw BakeError{where + ": non-positive elastic eigenvalue " + std::to_string(R.eigenvalues[j]) + " (mechanism?)"};
     t_eig += seconds_since(t0);
@@ -179,7 +226,6 @@ void bake_region(const Model& model, RegionModel& R, const SceneDesc& scene, con
     for (int i = 0; i < n; ++i)
         for (int j = 0; j < rcols; ++j) R.psi.block(3 * i, j, 3, 1) = comp[i] == rcomp[j] ? Eigen::Vector3d(rigidRot.col(j)) : Eigen::Vector3d::Zero();
     t_psi += seconds_since(t0);
-    (void)scene;
 }
 
 Model bake_impl(const TetMesh& mesh, const SurfaceMesh* surface, const SceneDesc& scene, const BakeOptions& opt) {
@@ -250,7 +296,7 @@ Model bake_impl(const TetMesh& mesh, const SurfaceMesh* surface, const SceneDesc
             for (int32_t e : R.tets) {
                 std::array<int32_t, 4> t{};
                 for (int a = 0; a < 4; ++a)
-                    t[a] = static_cast<int32_t>(std::lower_bound(R.nodes.begin(), R.nodes.end(), model.tets[e][a]) - R.nodes.begin());
+                    t[a] = local_of(R, model.tets[e][a]);
                 lt.push_back(t);
             }
             comp[r] = baking::components(R.local_nodes(), lt, nullptr);
@@ -259,6 +305,21 @@ Model bake_impl(const TetMesh& mesh, const SurfaceMesh* surface, const SceneDesc
             for (size_t i = 0; i < regions_of[g].size(); ++i)
                 for (size_t j = i + 1; j < regions_of[g].size(); ++j)
                     shared[{regions_of[g][i], regions_of[g][j]}].push_back(static_cast<int32_t>(g));
+        // Interface pieces (pieces of region a x pieces of region b) that constrain each
+        // deformable region: they share its row budget (default_constrained_cap).
+        auto piece_key = [&](int ra, int rb, int32_t g) {
+            const auto& A = model.regions[ra];
+            const auto& B = model.regions[rb];
+            return std::pair<int, int>{comp[ra][local_of(A, g)], comp[rb][local_of(B, g)]};
+        };
+        std::vector<int> pieces_of_region(model.regions.size(), 0);
+        for (const auto& [pair, nodes] : shared) {
+            std::set<std::pair<int, int>> keys;
+            for (int32_t g : nodes)
+                if (!anchored[g]) keys.insert(piece_key(pair.first, pair.second, g));
+            pieces_of_region[pair.first] += static_cast<int>(keys.size());
+            pieces_of_region[pair.second] += static_cast<int>(keys.size());
+        }
         for (auto& [pair, nodes] : shared) {
             InterfaceModel I;
             I.region_a = pair.first;
@@ -266,17 +327,19 @@ Model bake_impl(const TetMesh& mesh, const SurfaceMesh* surface, const SceneDesc
             I.nodes = nodes;
             const auto& A = model.regions[I.region_a];
             const auto& B = model.regions[I.region_b];
-            auto local = [](const RegionModel& R, int32_t g) {
-                return static_cast<int32_t>(std::lower_bound(R.nodes.begin(), R.nodes.end(), g) - R.nodes.begin());
-            };
             for (int32_t g : nodes) {
-                I.local_a.push_back(local(A, g));
-                I.local_b.push_back(local(B, g));
+                I.local_a.push_back(local_of(A, g));
+                I.local_b.push_back(local_of(B, g));
             }
-            const int k = std::min(A.kind == RegionKind::Deformable ? A.modes() : 1 << 30,
-                                   B.kind == RegionKind::Deformable ? B.modes() : 1 << 30);
-            const int cap = scene.max_constrained_nodes >= 0 ? scene.max_constrained_nodes
-                                                             : default_constrained_cap(k == (1 << 30) ? 6 : k);
+            // Default cap: the tightest of the deformable sides' budgets (rigid/rigid: 1 node).
+            int cap = scene.max_constrained_nodes;
+            if (cap < 0) {
+                cap = 1 << 30;
+                for (int r : {I.region_a, I.region_b})
+                    if (model.regions[r].kind == RegionKind::Deformable)
+                        cap = std::min(cap, default_constrained_cap(model.regions[r].modes(), pieces_of_region[r]));
+                if (cap == (1 << 30)) cap = default_constrained_cap(6);
+            }
             // The cap applies per connected piece of the interface (pieces of region a x pieces
             // of region b), so that every piece of a split region is tied to its neighbour.
             std::map<std::pair<int, int>, std::vector<int32_t>> pieces;
@@ -315,8 +378,7 @@ Model bake_impl(const TetMesh& mesh, const SurfaceMesh* surface, const SceneDesc
             const auto& R = model.regions[ev.region];
             for (int j = 0; j < 4; ++j) {
                 const int32_t g = mesh.tets[ev.tet][j];
-                const int32_t l = static_cast<int32_t>(std::lower_bound(R.nodes.begin(), R.nodes.end(), g) - R.nodes.begin());
-                ev.copy[j] = l;  // made global after finalize() knows copy offsets
+                ev.copy[j] = local_of(R, g);  // made global after finalize() knows copy offsets
                 ev.weight[j] = emb[v].bary[j];
             }
         }
@@ -356,9 +418,7 @@ Model bake_impl(const TetMesh& mesh, const SurfaceMesh* surface, const SceneDesc
                 // the node's copies (interface node: mean of copies), up to 4
                 std::vector<std::pair<int, int>> copies;
                 for (size_t r = 0; r < model.regions.size(); ++r) {
-                    const auto& R = model.regions[r];
-                    auto it = std::lower_bound(R.nodes.begin(), R.nodes.end(), g);
-                    if (it != R.nodes.end() && *it == g) copies.emplace_back(static_cast<int>(r), static_cast<int>(it - R.nodes.begin()));
+                    if (const int32_t l = local_of(model.regions[r], g); l >= 0) copies.emplace_back(static_cast<int>(r), l);
                 }
                 const int c = std::min<int>(4, static_cast<int>(copies.size()));
                 ev.region = copies[0].first;

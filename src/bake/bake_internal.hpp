@@ -41,6 +41,25 @@ struct ElasticModes {
 Result<ElasticModes> elastic_modes(const Eigen::SparseMatrix<double>& K, const Eigen::SparseMatrix<double>& M,
                                    const Eigen::MatrixXd& rigid, int count, bool dense);
 
+/// Static attachment shapes (3n x 6 per neighbour) of a region (local tets `tets`) whose
+/// nodes `shared_nodes[b]` are shared with rigid neighbour b: those nodes and the nodes of
+/// the region tets touching them follow a unit rigid motion (translations, then rotations
+/// about centers[b]),
+/// the other neighbours' nodes stay fixed, anchored DOFs are zero, the rest is
+/// in static equilibrium (K + shift M, shift > 0 keeps unheld pieces finite).
+/// See attachment_modes.cpp. Empty on a failed factorisation.
+Eigen::MatrixXd attachment_shapes(const Eigen::SparseMatrix<double>& K, const Eigen::SparseMatrix<double>& M,
+                                  const std::vector<Eigen::Vector3d>& X, const std::vector<std::array<int32_t, 4>>& tets,
+                                  const std::vector<uint8_t>& anchored,
+                                  const std::vector<std::vector<int>>& shared_nodes,
+                                  const std::vector<Eigen::Vector3d>& centers, double shift);
+
+/// Rayleigh-Ritz over span[E U] in the M-orthogonal complement of `rigid` (all 3n x .):
+/// M-orthonormal, K-diagonal columns with ascending eigenvalues; directions already
+/// spanned are dropped.
+Result<ElasticModes> enrich_modes(const Eigen::SparseMatrix<double>& K, const Eigen::SparseMatrix<double>& M,
+                                  const Eigen::MatrixXd& rigid, const Eigen::MatrixXd& E, const Eigen::MatrixXd& U);
+
 /// Chooses up to `cap` well-spread nodes (farthest-point sampling) among `candidates`.
 std::vector<int32_t> spread_subset(const std::vector<Eigen::Vector3d>& points, const std::vector<int32_t>& candidates,
                                    int cap);

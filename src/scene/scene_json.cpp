@@ -258,8 +258,9 @@ SceneDesc parse_document(const json& doc, const std::string& base_dir) {
         for (const Value& a : array(*anchors))
             s.anchors.push_back(box(Obj(a, {"box"}, "an anchor").need("box")));
     if (const auto iface = o.get("interface")) {
-        const Obj oi(*iface, {"max_constrained_nodes"}, "interface settings");
+        const Obj oi(*iface, {"max_constrained_nodes", "attachment_modes"}, "interface settings");
         if (const auto n = oi.get("max_constrained_nodes")) s.max_constrained_nodes = integer(*n, 1, kIntMax);
+        if (const auto a = oi.get("attachment_modes")) s.attachment_modes = boolean(*a);
     }
     if (const auto sim = o.get("simulation")) s.simulation = parse_simulation(*sim);
     if (const auto actions = o.get("actions"))
