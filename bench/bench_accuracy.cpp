@@ -27,34 +27,6 @@ using Clock = std::chrono::steady_clock;
 
 namespace {
 
-TetMesh box_mesh(int nx, int ny, int nz, double L, double W, double H) {
-    TetMesh m;
-    auto id = [&](int i, int j, int k) { return (k * (ny + 1) + j) * (nx + 1) + i; };
-    for (int k = 0; k <= nz; ++k)
-        for (int j = 0; j <= ny; ++j)
-            for (int i = 0; i <= nx; ++i) m.nodes.emplace_back(L * i / nx, W * j / ny, H * k / nz);
-    const int perms[6][3] = {{0, 1, 2}, {0, 2, 1}, {1, 0, 2}, {1, 2, 0}, {2, 0, 1}, {2, 1, 0}};
-    for (int k = 0; k < nz; ++k)
-        for (int j = 0; j < ny; ++j)
-            for (int i = 0; i < nx; ++i)
-                for (const auto& p : perms) {
-                    int c[3] = {0, 0, 0};
-                    std::array<int32_t, 4> t{};
-                    t[0] = id(i, j, k);
-                    for (int s = 0; s < 3; ++s) {
-                        c[p[s]] = 1;
-                        t[s + 1] = id(i + c[0], j + c[1], k + c[2]);
-                    }
-                    const auto& x = m.nodes;
-                    if ((x[t[1]] - x[t[0]]).dot((x[t[2]] - x[t[0]]).cross(x[t[3]] - x[t[0]])) < 0)
-                        std::swap(t[1], t[2]);
-                    m.tets.push_back(t);
-                }
-    m.tet_attribute.assign(m.tets.size(), 0);
-    m.source = "box";
-    return m;
-}
-
 double seconds(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 struct Setup {
@@ -126,7 +98,12 @@ int main(int argc, char** argv) {
         }
         S.mesh = std::move(m.value());
     } else {
-        S.mesh = box_mesh(cells[0], cells[1], cells[2], length, width, width);
+        auto m = make_box_tet_mesh(cells[0], cells[1], cells[2], Eigen::Vector3d(length, width, width));
+        if (!m) {
+            std::fprintf(stderr, "%s\n", m.message().c_str());
+            return 2;
+        }
+        S.mesh = std::move(m.value());
     }
     Eigen::Vector3d lo = S.mesh.nodes[0], hi = lo;
     for (const auto& p : S.mesh.nodes) {

@@ -19,53 +19,12 @@
 #include <vector>
 
 #include "hybridmodal/bake.hpp"
-#include "hybridmodal/fem.hpp"
 #include "hybridmodal/mesh.hpp"
 
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kEB1 = 81.54, kEB2 = 510.99, kT1 = 80.91, kT2 = 485.19;
-
-// Structured box [0,L]x[0,W]x[0,H], nx*ny*nz cubes, 5 tets per cube. The
-// split's central tet uses the 4 corners of even global parity (i+j+k), so
-// every shared face gets the same diagonal from both sides (conforming).
-hm::TetMesh box_mesh(int nx, int ny, int nz, double L, double W, double H) {
-    hm::TetMesh m;
-    m.source = "box " + std::to_string(nx) + "x" + std::to_string(ny) + "x" + std::to_string(nz);
-    auto id = [&](int i, int j, int k) { return static_cast<int32_t>((k * (ny + 1) + j) * (nx + 1) + i); };
-    for (int k = 0; k <= nz; ++k)
-        for (int j = 0; j <= ny; ++j)
-            for (int i = 0; i <= nx; ++i) m.nodes.emplace_back(L * i / nx, W * j / ny, H * k / nz);
-    for (int k = 0; k < nz; ++k)
-        for (int j = 0; j < ny; ++j)
-            for (int i = 0; i < nx; ++i) {
-                std::vector<std::array<int, 3>> even, odd;
-                for (int c = 0; c < 8; ++c) {
-                    const std::array<int, 3> o{c & 1, (c >> 1) & 1, (c >> 2) & 1};
-                    ((i + j + k + o[0] + o[1] + o[2]) % 2 == 0 ? even : odd).push_back(o);
-                }
-                auto node = [&](const std::array<int, 3>& o) { return id(i + o[0], j + o[1], k + o[2]); };
-                std::vector<std::array<int32_t, 4>> cube;
-                cube.push_back({node(even[0]), node(even[1]), node(even[2]), node(even[3])});
-                for (const auto& tip : odd) {
-                    std::array<int32_t, 4> t{node(tip), 0, 0, 0};
-                    for (int a = 0; a < 3; ++a) {
-                        std::array<int, 3> nb = tip;
-                        nb[a] ^= 1;  // the 3 edge neighbours of a corner have the other parity
-                        t[a + 1] = node(nb);
-                    }
-                    cube.push_back(t);
-                }
-                for (auto t : cube) {
-                    const std::array<Eigen::Vector3d, 4> x{m.nodes[t[0]], m.nodes[t[1]], m.nodes[t[2]], m.nodes[t[3]]};
-                    if (hm::fem::tet_volume(x) < 0) std::swap(t[2], t[3]);
-                    m.tets.push_back(t);
-                }
-            }
-    m.tet_attribute.assign(m.tets.size(), 0);
-    return m;
-}
 
 struct BeamResult {
     double f1 = 0, f2 = 0, seconds = 0, eig_seconds = 0;
@@ -78,7 +37,12 @@ struct BeamResult {
 BeamResult bake_beam(int nx, int ny, int nz, int modes) {
     BeamResult r;
     const double L = 1.0, W = 0.1, H = 0.1;
-    const hm::TetMesh mesh = box_mesh(nx, ny, nz, L, W, H);
+    auto box = hm::make_box_tet_mesh(nx, ny, nz, Eigen::Vector3d(L, W, H), hm::BoxSplit::Five);
+    if (!box) {
+        r.error = box.message();
+        return r;
+    }
+    const hm::TetMesh& mesh = *box;
     r.tets = static_cast<int>(mesh.tets.size());
     r.nodes = static_cast<int>(mesh.nodes.size());
     hm::SceneDesc s;

@@ -137,31 +137,13 @@ TEST_CASE("auto settings: modes with omega dt > 2 are counted as unresolved by t
 }
 
 // ---- the subcommands of this work, end to end (bench, tradeoff, autobake, atlas) ----------
-#include <sys/wait.h>
-
-#include <array>
-#include <cstdio>
-#include <filesystem>
 #include <fstream>
 
+#include "tool_runner.hpp"
+
 namespace {
-struct ToolRun {
-    int status = -1;
-    std::string out;
-};
-ToolRun run_tool(const std::string& args) {
-    const std::string cmd = std::string(HM_TOOL_PATH) + " " + args + " 2>&1";
-    ToolRun r;
-    FILE* p = popen(cmd.c_str(), "r");
-    REQUIRE(p);
-    std::array<char, 4096> buf{};
-    size_t n;
-    while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
-    const int st = pclose(p);
-    r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-    return r;
-}
-std::string tmp_path(const std::string& name) { return (std::filesystem::temp_directory_path() / name).string(); }
+using hmtest::run_tool;
+using hmtest::tmp_path;
 bool is_png(const std::string& path) {
     std::ifstream f(path, std::ios::binary);
     char m[8] = {};

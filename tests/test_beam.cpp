@@ -19,42 +19,13 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr double kTimoshenkoF1 = 80.91;      // Hz, shear + rotary inertia
 constexpr double kEulerBernoulliF1 = 81.54;  // Hz
 
-// Box [0,L]x[0,W]x[0,H] of nx*ny*nz cubes, 5 tets each. The central tet of a
-// cube takes its 4 corners of even global parity (i+j+k), the 4 corner tets the
-// odd ones with their 3 edge neighbours; neighbouring cubes therefore split
-// their shared face along the same diagonal (alternating orientation).
+// Box [0,L]x[0,W]x[0,H] of nx*ny*nz cubes, 5 tets each (hm::BoxSplit::Five: the central tet
+// of a cube takes its 4 corners of even global parity, so neighbouring cubes split their
+// shared face along the same diagonal).
 hm::TetMesh box_mesh5(int nx, int ny, int nz, double L, double W, double H) {
-    hm::TetMesh m;
-    m.source = "box5";
-    auto id = [&](int i, int j, int k) { return static_cast<int32_t>((k * (ny + 1) + j) * (nx + 1) + i); };
-    for (int k = 0; k <= nz; ++k)
-        for (int j = 0; j <= ny; ++j)
-            for (int i = 0; i <= nx; ++i) m.nodes.emplace_back(L * i / nx, W * j / ny, H * k / nz);
-    for (int k = 0; k < nz; ++k)
-        for (int j = 0; j < ny; ++j)
-            for (int i = 0; i < nx; ++i) {
-                std::vector<std::array<int, 3>> even, odd;
-                for (int c = 0; c < 8; ++c) {
-                    const std::array<int, 3> o{c & 1, (c >> 1) & 1, (c >> 2) & 1};
-                    ((i + j + k + o[0] + o[1] + o[2]) % 2 == 0 ? even : odd).push_back(o);
-                }
-                auto node = [&](const std::array<int, 3>& o) { return id(i + o[0], j + o[1], k + o[2]); };
-                m.tets.push_back({node(even[0]), node(even[1]), node(even[2]), node(even[3])});
-                for (const auto& tip : odd) {
-                    std::array<int32_t, 4> t{node(tip), 0, 0, 0};
-                    for (int a = 0; a < 3; ++a) {
-                        std::array<int, 3> nb = tip;
-                        nb[a] ^= 1;
-                        t[a + 1] = node(nb);
-                    }
-                    m.tets.push_back(t);
-                }
-            }
-    // Fix the orientation: every tet positively oriented.
-    for (auto& t : m.tets)
-        if (hm::fem::tet_volume({m.nodes[t[0]], m.nodes[t[1]], m.nodes[t[2]], m.nodes[t[3]]}) < 0) std::swap(t[2], t[3]);
-    m.tet_attribute.assign(m.tets.size(), 0);
-    return m;
+    auto m = hm::make_box_tet_mesh(nx, ny, nz, Eigen::Vector3d(L, W, H), hm::BoxSplit::Five);
+    REQUIRE_MESSAGE(m.is_ok(), m.message());
+    return std::move(m.value());
 }
 
 struct Bending {

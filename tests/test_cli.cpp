@@ -9,33 +9,18 @@
 #include <sys/wait.h>
 
 #include "test_util.hpp"
+#include "tool_runner.hpp"
 
 namespace {
-struct Run {
-    int status = -1;
-    std::string out;
-};
-// Runs the tool; stdout and stderr captured together. status: exit code (-1 if signalled).
-Run tool(const std::string& args) {
-    const std::string cmd = std::string(HM_TOOL_PATH) + " " + args + " 2>&1";
-    Run r;
-    FILE* p = popen(cmd.c_str(), "r");
-    REQUIRE(p);
-    std::array<char, 4096> buf{};
-    size_t n;
-    while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
-    const int st = pclose(p);
-    r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-    return r;
-}
-std::string tmp(const std::string& name) { return (std::filesystem::temp_directory_path() / name).string(); }
+using hmtest::run_tool;
+using hmtest::tmp_path;
 }  // namespace
 
 TEST_CASE("cli: bake a scene, info --json has the documented keys") {
-    const std::string model = tmp("hm_cli_cantilever.hmodel");
-    auto b = tool("bake " + std::string(HM_SCENE_DIR) + "/bar_cantilever.json -o " + model + " -q");
+    const std::string model = tmp_path("hm_cli_cantilever.hmodel");
+    auto b = run_tool("bake " + std::string(HM_SCENE_DIR) + "/bar_cantilever.json -o " + model + " -q");
     REQUIRE_MESSAGE(b.status == 0, b.out);
-    auto i = tool("info " + model + " --json");
+    auto i = run_tool("info " + model + " --json");
     REQUIRE_MESSAGE(i.status == 0, i.out);
     const auto j = nlohmann::json::parse(i.out);
     REQUIRE(j["regions"].size() == 1);
@@ -44,13 +29,13 @@ TEST_CASE("cli: bake a scene, info --json has the documented keys") {
     CHECK(j.contains("interfaces"));
     CHECK(j.contains("bake_seconds"));
     CHECK(j["nodes"] == 152);
-    auto s = tool("simulate " + std::string(HM_SCENE_DIR) + "/bar_cantilever.json --model " + model +
-                  " --frames 30 --out " + tmp("hm_traj.json") + " --every 10");
+    auto s = run_tool("simulate " + std::string(HM_SCENE_DIR) + "/bar_cantilever.json --model " + model +
+                  " --frames 30 --out " + tmp_path("hm_traj.json") + " --every 10");
     REQUIRE_MESSAGE(s.status == 0, s.out);
     const auto sj = nlohmann::json::parse(s.out.substr(s.out.find('{')));
     CHECK(sj["frames"] == 30);
     for (const char* k : {"step_ms", "max_boundary_deviation", "max_rigid_distortion", "final_energy"}) CHECK(sj.contains(k));
-    std::ifstream f(tmp("hm_traj.json"));
+    std::ifstream f(tmp_path("hm_traj.json"));
     const auto tj = nlohmann::json::parse(f);
     CHECK(tj["nodes"] == 152);
     CHECK(tj["frames"].size() == 3);
@@ -60,15 +45,15 @@ TEST_CASE("cli: bake a scene, info --json has the documented keys") {
 }
 
 TEST_CASE("cli: bake a bare mesh with anchor boxes; hybrid scene simulate reports boundary figures") {
-    const std::string model = tmp("hm_cli_bare.hmodel");
-    auto b = tool("bake " + std::string(HM_MESH_DATA) + "/bar1.node --E 1e6 --nu 0.3 --rho 1000 --modes 12 "
+    const std::string model = tmp_path("hm_cli_bare.hmodel");
+    auto b = run_tool("bake " + std::string(HM_MESH_DATA) + "/bar1.node --E 1e6 --nu 0.3 --rho 1000 --modes 12 "
                   "--anchor-box -0.51 -1 -1 -0.49 1 1 --anchor-box 0.49 -1 -1 0.51 1 1 -q -o " + model);
     REQUIRE_MESSAGE(b.status == 0, b.out);
-    auto i = tool("info " + model + " --json");
+    auto i = run_tool("info " + model + " --json");
     const auto j = nlohmann::json::parse(i.out);
     CHECK(j["regions"][0]["rigid_modes"] == 0);
     CHECK(j["regions"][0]["anchored_nodes"] == 17 + 18);
-    auto s = tool("simulate " + std::string(HM_SCENE_DIR) + "/bar_hybrid.json --frames 20 --integrator newmark");
+    auto s = run_tool("simulate " + std::string(HM_SCENE_DIR) + "/bar_hybrid.json --frames 20 --integrator newmark");
     REQUIRE_MESSAGE(s.status == 0, s.out);
     const auto sj = nlohmann::json::parse(s.out.substr(s.out.find('{')));
     CHECK(sj["integrator"] == "newmark");
@@ -77,26 +62,26 @@ TEST_CASE("cli: bake a bare mesh with anchor boxes; hybrid scene simulate report
 }
 
 TEST_CASE("cli: errors exit non-zero with a message, never a signal") {
-    auto a = tool("bake /nonexistent/x.node --modes 5 -o " + tmp("x.hmodel"));
+    auto a = run_tool("bake /nonexistent/x.node --modes 5 -o " + tmp_path("x.hmodel"));
     CHECK(a.status == 1);
     CHECK(a.out.find("/nonexistent/x.node") != std::string::npos);
-    auto b = tool("info /nonexistent/m.hmodel");
+    auto b = run_tool("info /nonexistent/m.hmodel");
     CHECK(b.status == 1);
     CHECK(b.out.find("cannot open") != std::string::npos);
-    const std::string junk = tmp("hm_junk.hmodel");
+    const std::string junk = tmp_path("hm_junk.hmodel");
     std::ofstream(junk) << "junk";
-    auto c = tool("info " + junk);
+    auto c = run_tool("info " + junk);
     CHECK(c.status == 1);
     CHECK(c.out.find("not a hybridmodal model file") != std::string::npos);
-    auto d = tool("bake " + std::string(HM_MESH_DATA) + "/bar1.node --modes 100000 -q -o " + tmp("y.hmodel"));
+    auto d = run_tool("bake " + std::string(HM_MESH_DATA) + "/bar1.node --modes 100000 -q -o " + tmp_path("y.hmodel"));
     CHECK(d.status == 1);
     CHECK(d.out.find("free DOFs") != std::string::npos);
-    auto e = tool("frobnicate");
+    auto e = run_tool("frobnicate");
     CHECK(e.status == 2);
     // a model that does not match the scene
-    const std::string bare = tmp("hm_cli_bare2.hmodel");
-    REQUIRE(tool("bake " + std::string(HM_MESH_DATA) + "/bar1.node --modes 8 -q -o " + bare).status == 0);
-    auto f = tool("simulate " + std::string(HM_SCENE_DIR) + "/bar_hybrid.json --model " + bare + " --frames 2");
+    const std::string bare = tmp_path("hm_cli_bare2.hmodel");
+    REQUIRE(run_tool("bake " + std::string(HM_MESH_DATA) + "/bar1.node --modes 8 -q -o " + bare).status == 0);
+    auto f = run_tool("simulate " + std::string(HM_SCENE_DIR) + "/bar_hybrid.json --model " + bare + " --frames 2");
     CHECK(f.status == 1);
     CHECK(f.out.find("does not match") != std::string::npos);
 }

@@ -17,21 +17,7 @@ ModelPtr share(Result<Model> m) {
     return std::make_shared<const Model>(std::move(m.value()));
 }
 
-// A hybrid bar along x: deformable rubber with a rigid block at x >= x_rigid, anchored at x = 0.
-SceneDesc hybrid_bar_scene(int modes, int cap, double x_rigid = 0.75, bool anchored = true) {
-    auto s = hmtest::one_region_scene(1e5, 0.4, 1000, modes);
-    s.materials["bone"] = Material{1e9, 0.3, 1500};
-    RegionDesc rig;
-    rig.name = "block";
-    rig.kind = RegionKind::Rigid;
-    rig.material = "bone";
-    rig.select.type = RegionSelect::Type::Box;
-    rig.select.box = {{x_rigid, -1, -1}, {9, 1, 1}};
-    s.regions.push_back(rig);
-    s.max_constrained_nodes = cap;
-    if (anchored) s.anchors.push_back({{-0.01, -1, -1}, {0.01, 1, 1}});
-    return s;
-}
+using hmtest::hybrid_bar_scene;
 
 double max_pairwise_distortion(const std::vector<Eigen::Vector3d>& X, const std::vector<Eigen::Vector3d>& x) {
     double worst = 0;

@@ -1,37 +1,24 @@
 // Shared helpers for the tests: small structured meshes, scenes, random numbers.
 #pragma once
 #include <random>
+#include <stdexcept>
 
 #include "hybridmodal/hybridmodal.hpp"
 
 namespace hmtest {
 
-/// Box [0,L] x [0,W] x [0,H] split into nx*ny*nz cubes of 6 (Kuhn) tets, positively oriented.
+/// Box [0,L] x [0,W] x [0,H] split into nx*ny*nz cubes of 6 (Kuhn) tets, positively oriented
+/// (hm::make_box_tet_mesh; a bad argument fails the test).
 inline hm::TetMesh box_mesh(int nx, int ny, int nz, double L, double W, double H) {
-    hm::TetMesh m;
-    auto id = [&](int i, int j, int k) { return (k * (ny + 1) + j) * (nx + 1) + i; };
-    for (int k = 0; k <= nz; ++k)
-        for (int j = 0; j <= ny; ++j)
-            for (int i = 0; i <= nx; ++i) m.nodes.emplace_back(L * i / nx, W * j / ny, H * k / nz);
-    const int perms[6][3] = {{0, 1, 2}, {0, 2, 1}, {1, 0, 2}, {1, 2, 0}, {2, 0, 1}, {2, 1, 0}};
-    for (int k = 0; k < nz; ++k)
-        for (int j = 0; j < ny; ++j)
-            for (int i = 0; i < nx; ++i)
-                for (const auto& p : perms) {
-                    int c[3] = {0, 0, 0};
-                    std::array<int32_t, 4> t{};
-                    t[0] = id(i, j, k);
-                    for (int s = 0; s < 3; ++s) {
-                        c[p[s]] = 1;
-                        t[s + 1] = id(i + c[0], j + c[1], k + c[2]);
-                    }
-                    const auto& x = m.nodes;
-                    if ((x[t[1]] - x[t[0]]).dot((x[t[2]] - x[t[0]]).cross(x[t[3]] - x[t[0]])) < 0) std::swap(t[1], t[2]);
-                    m.tets.push_back(t);
-                }
-    m.tet_attribute.assign(m.tets.size(), 0);
-    m.source = "box";
-    return m;
+    auto m = hm::make_box_tet_mesh(nx, ny, nz, Eigen::Vector3d(L, W, H));
+    if (!m) throw std::invalid_argument(m.message());
+    return std::move(m.value());
+}
+
+/// The model as a shared pointer (fails the test when the bake failed).
+inline hm::ModelPtr share(hm::Result<hm::Model> m) {
+    if (!m) throw std::runtime_error(m.message());
+    return std::make_shared<const hm::Model>(std::move(m.value()));
 }
 
 inline hm::SceneDesc one_region_scene(double E, double nu, double rho, int modes, bool all = false) {
@@ -43,6 +30,22 @@ inline hm::SceneDesc one_region_scene(double E, double nu, double rho, int modes
     r.modes = modes;
     r.all_modes = all;
     s.regions.push_back(r);
+    return s;
+}
+
+// A hybrid bar along x: deformable rubber with a rigid block at x >= x_rigid, anchored at x = 0.
+inline hm::SceneDesc hybrid_bar_scene(int modes, int cap, double x_rigid = 0.75, bool anchored = true) {
+    auto s = one_region_scene(1e5, 0.4, 1000, modes);
+    s.materials["bone"] = hm::Material{1e9, 0.3, 1500};
+    hm::RegionDesc rig;
+    rig.name = "block";
+    rig.kind = hm::RegionKind::Rigid;
+    rig.material = "bone";
+    rig.select.type = hm::RegionSelect::Type::Box;
+    rig.select.box = {{x_rigid, -1, -1}, {9, 1, 1}};
+    s.regions.push_back(rig);
+    s.max_constrained_nodes = cap;
+    if (anchored) s.anchors.push_back({{-0.01, -1, -1}, {0.01, 1, 1}});
     return s;
 }
 

@@ -62,4 +62,18 @@ Result<SurfaceMesh> read_surface(const std::string& path);
 /// Boundary triangles of a tet mesh (faces used by one tet), oriented outward.
 std::vector<std::array<int32_t, 3>> boundary_faces(const TetMesh& mesh);
 
+/// How make_box_tet_mesh splits each cube into tets.
+enum class BoxSplit {
+    Six,   ///< 6 tets around the main diagonal (Kuhn / Freudenthal): every cube alike
+    Five,  ///< 5 tets: a central tet on the 4 corners of even global parity (i + j + k), 4 corner tets;
+           ///< neighbouring cubes split their shared face along the same diagonal (conforming)
+};
+
+/// A structured box mesh of [0, size.x] x [0, size.y] x [0, size.z] [m], split into
+/// nx x ny x nz equal cells of 5 or 6 tets. Node (i, j, k) (0 <= i <= nx, ...) is at
+/// (size.x i / nx, size.y j / ny, size.z k / nz) and has index (k (ny + 1) + j) (nx + 1) + i.
+/// Tets are positively oriented, cell by cell in the same (i fastest) order; attribute 0.
+/// Errors: a cell count < 1 or > 1000, or a size that is not finite and > 0.
+Result<TetMesh> make_box_tet_mesh(int nx, int ny, int nz, const Eigen::Vector3d& size, BoxSplit split = BoxSplit::Six);
+
 }  // namespace hm

@@ -71,6 +71,39 @@ S coef_c(S t) {
     return std::sin(t) / t;
 }
 
+/// a'(t) / t = (t sin t - 2 (1 - cos t)) / t^4 (derivative of a, for the Jacobian of W(w) uL).
+template <class S>
+S coef_da_over_t(S t) {
+    const S t2 = t * t;
+    if (t < series_switch<S>()) {
+        // sum_{n>=1} (-1)^n 2n t^(2n-2) / (2n+2)!
+        return -(S(1) / S(12) -
+                 t2 * (S(1) / S(180) -
+                       t2 * (S(1) / S(6720) -
+                             t2 * (S(1) / S(453600) -
+                                   t2 * (S(1) / S(47900160) - t2 * (S(1) / S(7264857600.0) - t2 / S(1494484992000.0)))))));
+    }
+    const S s = std::sin(t / S(2));
+    return (t * std::sin(t) - S(4) * s * s) / (t2 * t2);
+}
+
+/// b'(t) / t = (t (1 - cos t) - 3 (t - sin t)) / t^5.
+template <class S>
+S coef_db_over_t(S t) {
+    const S t2 = t * t;
+    if (t < series_switch<S>()) {
+        // sum_{n>=1} (-1)^n 2n t^(2n-2) / (2n+3)!
+        return -(S(1) / S(60) -
+                 t2 * (S(1) / S(1260) -
+                       t2 * (S(1) / S(60480) -
+                             t2 * (S(1) / S(4989600) -
+                                   t2 * (S(1) / S(622702080) -
+                                         t2 * (S(1) / S(108972864000.0) - t2 / S(25406244864000.0)))))));
+    }
+    const S s = std::sin(t / S(2));
+    return (S(2) * t * s * s - S(3) * (t - std::sin(t))) / (t2 * t2 * t);
+}
+
 /// u = W(w) uL without forming the matrix: uL + a (w x uL) + b (w x (w x uL)).
 template <class S>
 Eigen::Matrix<S, 3, 1> apply_W(const Eigen::Matrix<S, 3, 1>& w, const Eigen::Matrix<S, 3, 1>& uL) {
@@ -92,6 +125,19 @@ Eigen::Matrix<S, 3, 3> W(const Eigen::Matrix<S, 3, 1>& w) {
     const S t = w.norm();
     const Eigen::Matrix<S, 3, 3> k = skew(w);
     return Eigen::Matrix<S, 3, 3>::Identity() + coef_a(t) * k + coef_b(t) * k * k;
+}
+
+/// d(W(w) uL)/dw (3 x 3): how the warped displacement of a node changes with its
+/// rotation vector at fixed uL. With D = this, the Jacobian of u = W(Psi q) Phi q is
+/// W Phi + D Psi (used to linearise hard position constraints, src/runtime/step.cpp).
+///   D = -a [uL]x + (a'/t) (w x uL) w^T + b ((w.uL) I + w uL^T - 2 uL w^T) + (b'/t) (w x (w x uL)) w^T
+template <class S>
+Eigen::Matrix<S, 3, 3> dW_dw(const Eigen::Matrix<S, 3, 1>& w, const Eigen::Matrix<S, 3, 1>& uL) {
+    const S t = w.norm();
+    const Eigen::Matrix<S, 3, 1> wu = w.cross(uL), wwu = w.cross(wu);
+    return -coef_a(t) * skew(uL) + coef_da_over_t(t) * wu * w.transpose() +
+           coef_b(t) * (w.dot(uL) * Eigen::Matrix<S, 3, 3>::Identity() + w * uL.transpose() - S(2) * uL * w.transpose()) +
+           coef_db_over_t(t) * wwu * w.transpose();
 }
 
 /// The rotation R(w) = exp([w]x) (Rodrigues).

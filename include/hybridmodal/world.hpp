@@ -46,6 +46,14 @@ struct BodyDesc {
     double beta = 0.0;    ///< Rayleigh stiffness damping [s]
     bool warping = true;  ///< false: pure linear modal dynamics
     bool gravity = true;  ///< apply the world's gravity
+    /// Hard position constraints with warping are nonlinear in q (x = X + W(Psi q) Phi q):
+    /// each step linearises them at the current iterate (including dW/dq) and re-solves,
+    /// up to this many times, until every hard constrained node, reconstructed as the
+    /// backends do, is within `constraint_tolerance` of its target (docs/RUNTIME.md). >= 1.
+    int max_constraint_iterations = 8;
+    /// Stop tolerance of those iterations: Euclidean norm of the hard-row misses, as a
+    /// fraction of the model's bounding-box diagonal. > 0.
+    double constraint_tolerance = 1e-6;
     // Free (unanchored) models only: the floating frame's initial motion.
     Eigen::Vector3d linear_velocity = Eigen::Vector3d::Zero();   ///< of the centre of mass, world [m/s]
     Eigen::Vector3d angular_velocity = Eigen::Vector3d::Zero();  ///< about the centre of mass, world [rad/s]
@@ -77,7 +85,12 @@ struct BodyStats {
     double kinetic_energy = 0;        ///< 1/2 v^T v (+ frame: 1/2 M V^2 + 1/2 w.L) [J]
     double elastic_energy = 0;        ///< 1/2 q^T K q [J]
     double potential_energy = 0;      ///< gravity, -sum m g.x [J]
-    double constraint_residual = 0;   ///< |G v - rhs| of manipulation constraints after the solve
+    /// What the last step left of the hard manipulation constraints: the Euclidean norm over
+    /// their rows of (reconstructed node - target) [m] for position constraints (the same
+    /// reconstruction as the backends, after the step, in world space) and of (Psi q - target)
+    /// [rad] for orientation constraints. 0 without hard constraints.
+    double constraint_residual = 0;
+    int constraint_iterations = 0;    ///< linearise-and-solve passes of the last step's constrained solve
     double boundary_deviation = 0;    ///< max |x_a - x_b| over all interface node copies [m]
     double rigid_distortion = 0;      ///< max relative change of pairwise node distances in rigid regions
     double max_modal_rotation = 0;    ///< max |w| = |Psi_i q| over deformable nodes [rad]

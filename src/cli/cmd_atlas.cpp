@@ -36,34 +36,6 @@ struct AtlasArgs {
     int cap = -2;        ///< override the constrained-node cap
 };
 
-// Box [0,L] x [0,W] x [0,H], nx*ny*nz cubes of 6 (Kuhn) tets (as tests/test_util.hpp).
-TetMesh box_mesh(int nx, int ny, int nz, double L, double W, double H) {
-    TetMesh m;
-    auto id = [&](int i, int j, int k) { return (k * (ny + 1) + j) * (nx + 1) + i; };
-    for (int k = 0; k <= nz; ++k)
-        for (int j = 0; j <= ny; ++j)
-            for (int i = 0; i <= nx; ++i) m.nodes.emplace_back(L * i / nx, W * j / ny, H * k / nz);
-    const int perms[6][3] = {{0, 1, 2}, {0, 2, 1}, {1, 0, 2}, {1, 2, 0}, {2, 0, 1}, {2, 1, 0}};
-    for (int k = 0; k < nz; ++k)
-        for (int j = 0; j < ny; ++j)
-            for (int i = 0; i < nx; ++i)
-                for (const auto& p : perms) {
-                    int c[3] = {0, 0, 0};
-                    std::array<int32_t, 4> t{};
-                    t[0] = id(i, j, k);
-                    for (int s = 0; s < 3; ++s) {
-                        c[p[s]] = 1;
-                        t[s + 1] = id(i + c[0], j + c[1], k + c[2]);
-                    }
-                    const auto& x = m.nodes;
-                    if ((x[t[1]] - x[t[0]]).dot((x[t[2]] - x[t[0]]).cross(x[t[3]] - x[t[0]])) < 0) std::swap(t[1], t[2]);
-                    m.tets.push_back(t);
-                }
-    m.tet_attribute.assign(m.tets.size(), 0);
-    m.source = "atlas box";
-    return m;
-}
-
 struct Case {
     std::string group, label;
     double E = 1e6, nu = 0.45, rho = 1000, dt = 0.01, scale = 1, tip_force = 0;
@@ -129,7 +101,12 @@ Outcome run_case(const Case& k) {
     Outcome o;
     o.c = k;
     const double L = 1.0 * k.scale, W = 0.2 * k.scale;
-    TetMesh mesh = box_mesh(k.cells_x, 2, 2, L, W, W);
+    auto box = make_box_tet_mesh(k.cells_x, 2, 2, Eigen::Vector3d(L, W, W));
+    if (!box) {
+        o.failure = box.message();
+        return o;
+    }
+    const TetMesh& mesh = *box;
     SceneDesc s;
     s.materials["m"] = Material{k.E, k.nu, k.rho};
     s.materials["hard"] = Material{k.E, 0.3, k.rho};

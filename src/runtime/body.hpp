@@ -26,6 +26,8 @@ struct SchurCache {
     double h = -1, alpha = 0, beta = 0;
     Integrator integrator = Integrator::BackwardEuler;
     Eigen::VectorXd Ainv;                  ///< diag of A^-1
+    Eigen::VectorXd lambda;                ///< K = diag(eigenvalues), all regions (Q)
+    Eigen::VectorXd damping;               ///< C = alpha + beta lambda (Q)
     Eigen::MatrixXd GbAinv;                ///< G_b A^-1 (r x Q)
     Eigen::LLT<Eigen::MatrixXd> Sbb{Eigen::MatrixXd(0, 0)};  ///< factor of S_bb (initialised: Body is copied)
     bool valid = false;
@@ -59,6 +61,7 @@ struct Body {
     std::vector<uint32_t> constraints;    ///< constraint slots (world-level) on this body
     SchurCache schur;
     double last_residual = 0;
+    int last_iterations = 0;
     int last_free_dofs = 0;
     int last_active = 0;
 };
@@ -78,6 +81,8 @@ Eigen::VectorXd reduced_force(const Body& body, const Eigen::Vector3d& gravity_m
 
 /// Model-space position of one node copy (the same maths as copy_positions, one node).
 Eigen::Vector3d copy_position(const Body& body, int copy);
+/// The same for the reduced state `q` instead of body.q.
+Eigen::Vector3d copy_position(const Body& body, const Eigen::VectorXd& q, int copy);
 
 /// Sets desc.transform from the frame.
 void sync_transform(Body& body);

@@ -84,13 +84,15 @@ void init_frame(Body& b, const Eigen::Vector3d& v, const Eigen::Vector3d& w) {
     sync_transform(b);
 }
 
-Eigen::Vector3d copy_position(const Body& b, int copy) {
+Eigen::Vector3d copy_position(const Body& b, int copy) { return copy_position(b, b.q, copy); }
+
+Eigen::Vector3d copy_position(const Body& b, const Eigen::VectorXd& q, int copy) {
     const Model& m = *b.model;
     const auto& R = m.regions[m.copy_region[copy]];
     const int l = m.copy_local[copy];
     const Eigen::Vector3d X = m.rest_positions[R.nodes[l]];
     if (R.modes() == 0) return X;
-    const Eigen::Map<const Eigen::VectorXd> qr(b.q.data() + R.offset, R.modes());
+    const Eigen::Map<const Eigen::VectorXd> qr(q.data() + R.offset, R.modes());
     const Eigen::Vector3d uL = R.phi.middleRows<3>(3 * l) * qr;
     return X + (b.desc.warping ? warp::apply_W<double>(Eigen::Vector3d(R.psi.middleRows<3>(3 * l) * qr), uL) : uL);
 }

@@ -10,8 +10,21 @@
 // per (h, integrator, damping); manipulation rows are eliminated against it and
 // solved with a rank-revealing complete orthogonal decomposition (least squares
 // when constraints conflict). Soft rows add compliance 1/(h hq k) on the diagonal.
+//
+// Position constraints with warping are nonlinear: x(q) = X + W(Psi q) Phi q. Their
+// rows are linearised with the full Jacobian J = W Phi + dW/dw Psi about a predicted
+// state (q0 + h v0), so that J q1 = J q^n - (x(q^n) - x*), and the KKT system is solved.
+// The hard constrained nodes are then reconstructed at q1 (the backends' maths); while
+// they miss their targets by more than the body's tolerance, correction passes follow:
+// the rows relinearised at the current q, the smallest A-norm velocity change that puts
+// them on target while keeping the boundary rows (a Newton projection onto the
+// constraints), up to BodyDesc::max_constraint_iterations passes. The reported residual
+// is that reconstructed miss. Without warping the rows are exact: one pass, as before.
 #include <Eigen/Dense>
 #include <Eigen/QR>
+#include <algorithm>
+#include <cmath>
+#include <limits>
 
 #include "hybridmodal/warping.hpp"
 #include "runtime/body.hpp"
@@ -34,12 +47,16 @@ void ensure_schur(Body& b, double h) {
         return;
     const int Q = m.total_modes;
     S.Ainv.resize(Q);
+    S.lambda.resize(Q);
+    S.damping.resize(Q);
     for (const auto& R : m.regions)
         for (int j = 0; j < R.modes(); ++j) {
             const double lam = R.eigenvalues[j];
             const double c = b.desc.alpha + b.desc.beta * lam;
             const double a = b.desc.integrator == Integrator::Newmark ? 1 + h / 2 * c + h * h / 4 * lam : 1 + h * c + h * h * lam;
             S.Ainv[R.offset + j] = 1.0 / a;
+            S.lambda[R.offset + j] = lam;
+            S.damping[R.offset + j] = c;
         }
     S.GbAinv = m.boundary_G * S.Ainv.asDiagonal();
     if (m.boundary_rank > 0) S.Sbb.compute(S.GbAinv * m.boundary_G.transpose());
@@ -50,11 +67,15 @@ void ensure_schur(Body& b, double h) {
     S.valid = true;
 }
 
-// Builds the rows (3 x D) and target (3) of one manipulation constraint at the current state.
+// Builds the rows (3 x D) and target (3) of one manipulation constraint, linearised at the
+// reduced state `ql`: rows * [q1; frame] = target is the constraint to first order about ql.
 // Columns: the Q modal coordinates, then (floating bodies) the frame's translation and
 // rotation increments in model axes, scaled by `frame_scale` (= h / hq, see step_body).
-void manip_rows(const Body& b, const Manip& c, Eigen::Ref<Eigen::MatrixXd> rows, Eigen::Ref<Eigen::Vector3d> target,
-                double frame_scale) {
+// Position rows: model-space target xm = T^-1 x* (start-of-step transform); with warping,
+//   x(q) = X + W(w) uL, w = Psi q, uL = Phi q, J = W Phi + dW/dw(w, uL) Psi, and
+//   J q1 = xm - X - (u(ql) - J ql). Without warping J = Phi and the target is xm - X.
+void manip_rows(const Body& b, const Manip& c, const Eigen::VectorXd& ql, Eigen::Ref<Eigen::MatrixXd> rows,
+                Eigen::Ref<Eigen::Vector3d> target, double frame_scale) {
     const Model& m = *b.model;
     const int Q = m.total_modes;
     rows.setZero();
@@ -62,18 +83,20 @@ void manip_rows(const Body& b, const Manip& c, Eigen::Ref<Eigen::MatrixXd> rows,
     const int k = R.modes();
     if (c.kind == Manip::Kind::Position) {
         const Eigen::Matrix<double, 3, Eigen::Dynamic> phi = R.phi.middleRows(3 * c.local, 3);
-        const Eigen::VectorXd qr = b.q.segment(R.offset, k);
+        const Eigen::VectorXd qr = ql.segment(R.offset, k);
         Eigen::Vector3d u = phi * qr;
+        const Eigen::Vector3d xm = b.desc.transform.inverse() * c.target;  // world -> model
+        target = xm - m.rest_positions[c.node];
         if (b.desc.warping && k) {
-            const Eigen::Vector3d w = R.psi.middleRows(3 * c.local, 3) * qr;
-            const Eigen::Matrix3d W = warp::W<double>(w);  // W from the current state
-            rows.middleCols(R.offset, k) = W * phi;
-            u = W * u;
+            const Eigen::Matrix<double, 3, Eigen::Dynamic> psi = R.psi.middleRows(3 * c.local, 3);
+            const Eigen::Vector3d w = psi * qr;
+            const Eigen::Matrix<double, 3, Eigen::Dynamic> J = warp::W<double>(w) * phi + warp::dW_dw<double>(w, u) * psi;
+            rows.middleCols(R.offset, k) = J;
+            u = warp::apply_W<double>(w, u);
+            target -= u - J * qr;
         } else {
             rows.middleCols(R.offset, k) = phi;
         }
-        const Eigen::Vector3d xm = b.desc.transform.inverse() * c.target;  // world -> model
-        target = xm - m.rest_positions[c.node];
         if (b.floating) {
             // dx_model = dp + dtheta x (x_local - c)
             const Eigen::Vector3d r = m.rest_positions[c.node] + u - m.frame_com;
@@ -148,9 +171,8 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
     }
     const Eigen::VectorXd f = reduced_force(b, g_model, acc, om);
 
-    Eigen::VectorXd lam(Q), C(Q);
-    for (const auto& R : m.regions) lam.segment(R.offset, R.modes()) = R.eigenvalues;
-    C = b.desc.alpha + b.desc.beta * lam.array();
+    const Eigen::VectorXd& lam = S.lambda;
+    const Eigen::VectorXd& C = S.damping;
     Eigen::VectorXd rhs;
     if (b.desc.integrator == Integrator::Newmark) {
         const Eigen::VectorXd a0 = f.array() - C.array() * b.v.array() - lam.array() * b.q.array();
@@ -173,14 +195,15 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
     const double frame_scale = h / cf.hq;  // frame pose moves by h * V1 while q moves by hq * (theta0 v0 + v1)
 
     const int rb = m.boundary_rank;
-    const int p = 3 * static_cast<int>(manips.size());
-    Eigen::MatrixXd Gm(p, D);
-    Eigen::VectorXd dm(p), eps = Eigen::VectorXd::Zero(p);
-    for (int i = 0; i < static_cast<int>(manips.size()); ++i) {
-        Eigen::Vector3d t;
-        manip_rows(b, *manips[i], Gm.middleRows(3 * i, 3), t, frame_scale);
-        dm.segment<3>(3 * i) = t;
+    const int nm = static_cast<int>(manips.size());
+    const int p = 3 * nm;
+    Eigen::VectorXd eps = Eigen::VectorXd::Zero(p);
+    int hard_rows = 0;
+    bool nonlinear = false;  // hard or soft position rows under warping
+    for (int i = 0; i < nm; ++i) {
         if (manips[i]->stiffness > 0) eps.segment<3>(3 * i).setConstant(1.0 / (h * cf.hq * manips[i]->stiffness));
+        else hard_rows += 3;
+        nonlinear = nonlinear || (manips[i]->kind == Manip::Kind::Position && b.desc.warping);
     }
     // A^-1 G^T for the manipulation rows (modal diagonal, frame blocks 1/M and I^-1).
     auto ainv_gt = [&](const Eigen::MatrixXd& G) {
@@ -192,60 +215,133 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
         }
         return out;
     };
+    // The q reached with velocity u (modal part) over this step.
+    auto q_of = [&](const Eigen::VectorXd& u) -> Eigen::VectorXd { return b.q + cf.hq * (cf.theta0 * b.v + u.head(Q)); };
     double residual = 0;
+    int iterations = 0;
+    std::vector<double> orient_miss2;  // squared misses of hard orientation rows (floating: re-used after the step)
     int free = Q - rb + (b.floating ? 6 : 0);
+    Eigen::VectorXd u1(D);
+    u1.head(Q) = v1;
+    if (b.floating) u1.segment<3>(Q) = V1, u1.tail<3>() = W1;
     if (rb > 0 || p > 0) {
-        Eigen::VectorXd u1(D);
-        u1.head(Q) = v1;
-        if (b.floating) u1.segment<3>(Q) = V1, u1.tail<3>() = W1;
+        const Eigen::VectorXd u_free = u1;  // unconstrained velocities
         const Eigen::VectorXd rhs_b = -(m.boundary_G * b.q) / cf.hq - cf.theta0 * (m.boundary_G * b.v);
-        Eigen::VectorXd rhs_m = (dm - Gm.leftCols(Q) * b.q) / cf.hq - cf.theta0 * (Gm.leftCols(Q) * b.v);
         const Eigen::VectorXd r_b = m.boundary_G * v1 - rhs_b;  // S mu = G u* - rhs
-        Eigen::VectorXd mu_b, mu_m;
-        Eigen::MatrixXd AGm;
         if (p == 0) {
-            mu_b = S.Sbb.solve(r_b);
+            u1.head(Q) -= S.GbAinv.transpose() * S.Sbb.solve(r_b);
         } else {
-            const Eigen::VectorXd r_m = Gm * u1 - rhs_m;
-            AGm = ainv_gt(Gm);
-            Eigen::MatrixXd T = Gm * AGm;
-            T.diagonal() += eps;
-            Eigen::VectorXd tr = r_m;
-            Eigen::MatrixXd X;  // S_bb^-1 S_bm
-            if (rb > 0) {
-                const Eigen::MatrixXd Sbm = S.GbAinv * Gm.leftCols(Q).transpose();
-                X = S.Sbb.solve(Sbm);
-                T -= Sbm.transpose() * X;
-                tr -= X.transpose() * r_b;
+            // One linearise-and-solve pass: the rows linearised at q_lin, the KKT system solved for
+            // u = base - A^-1 G^T mu. The first pass starts from the unconstrained velocities; a
+            // correction pass starts from the previous pass's u (linearised at the q it reaches)
+            // and finds the smallest change, in the A norm, that puts the hard rows on target while
+            // keeping the boundary rows (soft rows resist the change with their compliance). So the
+            // iteration is a Newton projection onto the constraints: it converges quadratically in
+            // the miss and moves the state along the constraints only by O(miss). Returns the
+            // velocities, the rank of the eliminated manipulation block, and the true residual.
+            Eigen::MatrixXd Gm(p, D);
+            Eigen::VectorXd dm(p);
+            std::vector<double> omiss;
+            auto pass = [&](const Eigen::VectorXd& q_lin, const Eigen::VectorXd& base, bool correct, Eigen::VectorXd& u,
+                            int& rank, double& res) {
+                for (int i = 0; i < nm; ++i) {
+                    Eigen::Vector3d t;
+                    manip_rows(b, *manips[i], q_lin, Gm.middleRows(3 * i, 3), t, frame_scale);
+                    dm.segment<3>(3 * i) = t;
+                }
+                const Eigen::VectorXd rhs_m = (dm - Gm.leftCols(Q) * b.q) / cf.hq - cf.theta0 * (Gm.leftCols(Q) * b.v);
+                Eigen::VectorXd r_m = Gm * base - rhs_m;
+                if (correct)
+                    for (int i = 0; i < p; ++i)
+                        if (eps[i] > 0) r_m[i] = 0;
+                const Eigen::VectorXd r_bb = correct ? Eigen::VectorXd(m.boundary_G * base.head(Q) - rhs_b) : r_b;
+                const Eigen::MatrixXd AGm = ainv_gt(Gm);
+                Eigen::MatrixXd T = Gm * AGm;
+                // Rank decisions relative to what the rows could do without the boundary rows: after
+                // the elimination below, a direction the boundary rows already fix leaves only
+                // rounding noise in T, which must read as "no freedom", not as a tiny pivot.
+                const double scale = T.diagonal().cwiseAbs().maxCoeff();
+                T.diagonal() += eps;
+                Eigen::VectorXd tr = r_m;
+                Eigen::MatrixXd X;  // S_bb^-1 S_bm
+                if (rb > 0) {
+                    const Eigen::MatrixXd Sbm = S.GbAinv * Gm.leftCols(Q).transpose();
+                    X = S.Sbb.solve(Sbm);
+                    T -= Sbm.transpose() * X;
+                    tr -= X.transpose() * r_bb;
+                }
+                // The decomposition's threshold is relative to its own largest pivot (~ the largest
+                // column norm of T); set it so that pivots below 1e-10 * scale count as zero (and never
+                // below 1e-10 of the largest pivot, as before).
+                const double tmax = T.colwise().norm().maxCoeff();
+                Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod;
+                cod.setThreshold(tmax > 1e-10 * scale && tmax > 0 ? std::max(1e-10, 1e-10 * scale / tmax) : 1.0);
+                cod.compute(T);
+                const Eigen::VectorXd mu_m = cod.solve(tr);
+                rank = static_cast<int>(cod.rank());
+                u = base;
+                if (rb > 0) u.head(Q) -= S.GbAinv.transpose() * (S.Sbb.solve(r_bb) - X * mu_m);
+                u -= AGm * mu_m;
+                // True misses of the hard rows at the q this pass reaches: position rows from the
+                // reconstructed node (the backends' maths), orientation rows (linear) from the rows.
+                const Eigen::VectorXd qn = q_of(u);
+                const Eigen::VectorXd lin = cf.hq * (Gm * u - rhs_m);
+                double r2 = 0;
+                omiss.clear();
+                for (int i = 0; i < nm; ++i) {
+                    const Manip& c = *manips[i];
+                    if (c.stiffness > 0) continue;
+                    double e2;
+                    if (c.kind == Manip::Kind::Position) {
+                        const Eigen::Vector3d x = copy_position(b, qn, m.regions[c.region].copy_offset + c.local);
+                        Eigen::Vector3d miss = x - b.desc.transform.inverse() * c.target;
+                        // The frame's part, linear in its velocities as in the rows: h (V1 + W1 x r).
+                        if (b.floating) miss += cf.hq * (Gm.block(3 * i, Q, 3, 6) * u.tail<6>());
+                        e2 = miss.squaredNorm();
+                    } else {
+                        e2 = lin.segment<3>(3 * i).squaredNorm();
+                        omiss.push_back(e2);
+                    }
+                    r2 += e2;
+                }
+                res = std::sqrt(r2);
+            };
+            const int max_it = nonlinear ? std::max(1, b.desc.max_constraint_iterations) : 1;
+            const double tol = b.desc.constraint_tolerance * (m.bbox_diagonal > 0 ? m.bbox_diagonal : 1.0);
+            // First linearisation point: the state this step reaches if the velocity stays v0 (for
+            // smooth motion the first pass then misses only by O(h^2 |dv| |dw|), one pass).
+            Eigen::VectorXd q_lin = nonlinear ? q_of(b.v) : b.q, u = u_free, best_u;
+            double best = std::numeric_limits<double>::infinity(), prev = best;
+            int best_rank = 0;
+            for (int it = 0; it < max_it; ++it) {
+                int rank = 0;
+                double res = 0;
+                const Eigen::VectorXd base = u;
+                pass(q_lin, base, it > 0, u, rank, res);
+                ++iterations;
+                if (best_u.size() == 0 || res < best || (std::isnan(best) && !std::isnan(res))) {  // keep the best pass
+                    best = res;
+                    best_u = u;
+                    best_rank = rank;
+                    orient_miss2 = omiss;
+                }
+                // Stop when met, when no longer converging (conflicting rows: least squares), or at the cap.
+                if (!(res > tol) || !(res < 0.5 * prev)) break;
+                prev = res;
+                q_lin = q_of(u);
             }
-            Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod;
-            const double scale = std::max(T.diagonal().cwiseAbs().maxCoeff(), 1e-300);
-            cod.setThreshold(1e-10);
-            cod.compute(T / scale);
-            mu_m = cod.solve(tr) / scale;
-            int hard_rank = 0;
-            for (int i = 0; i < static_cast<int>(manips.size()); ++i)
-                if (manips[i]->stiffness <= 0) hard_rank += 3;
-            free -= std::min(hard_rank, static_cast<int>(cod.rank()));
-            if (rb > 0) mu_b = S.Sbb.solve(r_b) - X * mu_m;
+            u1 = best_u;
+            residual = best;
+            free -= std::min(hard_rows, best_rank);
         }
-        if (rb > 0) u1.head(Q) -= S.GbAinv.transpose() * mu_b;
-        if (p > 0) u1 -= AGm * mu_m;
         v1 = u1.head(Q);
         if (b.floating) V1 = u1.segment<3>(Q), W1 = u1.tail<3>();
-        if (p > 0) {
-            // Residual of the hard manipulation rows, in model units (m / rad) at the end of the step.
-            Eigen::VectorXd res = Gm * u1 - rhs_m;
-            for (int i = 0; i < p; ++i)
-                if (eps[i] > 0) res[i] = 0;
-            residual = cf.hq * res.norm();
-        }
     }
     const Eigen::VectorXd q1 = b.q + cf.hq * (cf.theta0 * b.v + v1);
     if (!q1.allFinite() || !v1.allFinite() || !V1.allFinite() || !W1.allFinite())
         return Status::error("step: the solve produced non-finite values; state left unchanged");
     if (b.floating) {
-        Frame& F = b.frame;
+        Frame F = b.frame;  // committed only when finite
         if (frame_in_kkt) {
             F.V = Rt * V1;
             F.L = Rt * (m.frame_inertia * W1);
@@ -262,7 +358,9 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
             free_rotor(F, h);
             F.L += 0.5 * h * tw;
         }
-        if (!F.p.allFinite() || !F.L.allFinite()) return Status::error("step: the frame became non-finite");
+        if (!F.p.allFinite() || !F.L.allFinite() || !F.R.coeffs().allFinite())
+            return Status::error("step: the frame became non-finite; state left unchanged");
+        b.frame = F;
         sync_transform(b);
     }
     b.q = q1;
@@ -283,8 +381,19 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
             b.frame.p += shift / count;
             sync_transform(b);
         }
+        // Report what is left after the frame moved: hard position rows from the reconstructed
+        // nodes in the world, orientation rows as solved.
+        if (hard_rows > 0) {
+            double r2 = 0;
+            for (double e2 : orient_miss2) r2 += e2;
+            for (const Manip* c : manips)
+                if (c->kind == Manip::Kind::Position && c->stiffness <= 0)
+                    r2 += (c->target - b.desc.transform * copy_position(b, m.regions[c->region].copy_offset + c->local)).squaredNorm();
+            residual = std::sqrt(r2);
+        }
     }
     b.last_residual = residual;
+    b.last_iterations = iterations;
     b.last_free_dofs = std::max(0, free);
     b.last_active = static_cast<int>(manips.size());
     return Status::ok();

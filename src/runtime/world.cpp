@@ -49,6 +49,43 @@ std::string bad_body(BodyId id) {
            std::to_string(id.generation) + ")";
 }
 bool finite3(const Eigen::Vector3d& v) { return v.allFinite(); }
+
+// Can the model move at all, and can every region that has reduced coordinates move?
+// A free model always can (its floating frame carries 6 DOFs). For an anchored model a
+// region with no coordinate (fully held by its anchors) is simply static; a region with
+// coordinates that the fortified boundary rows fix completely is a bake mistake (more
+// constrained interface nodes than its modes can follow): its modes are dead weight and
+// its free interface nodes tear away from the neighbour. Coordinate j is fixed by the rows
+// iff it lies in their row space: |boundary_G e_j| = 1 (boundary_G has orthonormal rows).
+Status check_movable(const Model& m) {
+    if (m.floating) return Status::ok();
+    if (m.total_modes == 0)
+        return Status::error("the model cannot move: every region is held by its anchors (0 reduced coordinates); "
+                             "a static object needs no body");
+    if (m.free_dofs() <= 0)
+        return Status::error("the model cannot move: the fortified boundary constraints (rank " +
+                             std::to_string(m.boundary_rank) + ") fix all " + std::to_string(m.total_modes) +
+                             " reduced coordinates; bake with fewer constrained interface nodes "
+                             "(interface.max_constrained_nodes) or more modes");
+    for (const auto& R : m.regions) {
+        if (R.modes() == 0) continue;
+        bool fixed = m.boundary_rank > 0;
+        for (int j = 0; j < R.modes() && fixed; ++j) fixed = 1 - m.boundary_G.col(R.offset + j).squaredNorm() < 1e-8;
+        if (!fixed) continue;
+        std::string with;
+        for (const auto& I : m.interfaces) {
+            const int other = &m.regions[I.region_a] == &R ? I.region_b : &m.regions[I.region_b] == &R ? I.region_a : -1;
+            if (other >= 0 && !I.constrained.empty())
+                with += (with.empty() ? "'" : ", '") + m.regions[other].name + "' (" + std::to_string(I.constrained.size()) +
+                        " constrained nodes)";
+        }
+        return Status::error("region '" + R.name + "' cannot move: the fortified boundary constraints" +
+                             (with.empty() ? std::string() : " with " + with) + " fix all " + std::to_string(R.modes()) +
+                             " of its reduced coordinates; bake with fewer constrained interface nodes "
+                             "(interface.max_constrained_nodes) or more modes");
+    }
+    return Status::ok();
+}
 }  // namespace
 
 World::World(const WorldDesc& desc) : impl_(std::make_unique<Impl>()) { impl_->desc = desc; }
@@ -62,6 +99,12 @@ Result<BodyId> World::create_body(ModelPtr model, const BodyDesc& desc) {
     if (!desc.transform.matrix().allFinite()) return Result<BodyId>::failure("create_body: non-finite transform");
     if (!std::isfinite(desc.alpha) || !std::isfinite(desc.beta) || desc.alpha < 0 || desc.beta < 0)
         return Result<BodyId>::failure("create_body: damping alpha, beta must be finite and >= 0");
+    if (desc.max_constraint_iterations < 1 || desc.max_constraint_iterations > 100)
+        return Result<BodyId>::failure("create_body: max_constraint_iterations must be in [1, 100] (got " +
+                                       std::to_string(desc.max_constraint_iterations) + ")");
+    if (!std::isfinite(desc.constraint_tolerance) || !(desc.constraint_tolerance > 0))
+        return Result<BodyId>::failure("create_body: constraint_tolerance must be finite and > 0");
+    if (auto st = check_movable(*model); !st) return Result<BodyId>::failure("create_body: " + st.message());
     rt::Body b;
     b.model = std::move(model);
     b.desc = desc;
@@ -434,6 +477,7 @@ Result<BodyStats> World::stats(BodyId id) const {
     }
     s.large_twist = s.max_modal_rotation > kLargeTwist;
     s.constraint_residual = b->last_residual;
+    s.constraint_iterations = b->last_iterations;
     s.active_constraints = static_cast<int>(b->constraints.size());
     s.free_dofs = b->last_free_dofs ? b->last_free_dofs : m.free_dofs();
     return s;
