@@ -13,6 +13,7 @@
 #include "hybridmodal/world.hpp"
 #ifdef HM_HAS_VULKAN
 #include "hybridmodal/vulkan_backend.hpp"
+#include "cli/model_cache.hpp"
 #endif
 
 namespace hm::cli {
@@ -45,7 +46,7 @@ int run_simulate(const SimArgs& a) {
         std::cerr << "hybridmodal simulate: --frames must be positive\n";
         return 1;
     }
-    Result<Model> model = a.model.empty() ? bake_scene(scene) : load_model(a.model);
+    Result<Model> model = a.model.empty() ? bake_scene_cached(scene) : load_model(a.model);
     if (!model) {
         std::cerr << "hybridmodal simulate: " << model.message() << "\n";
         return 1;

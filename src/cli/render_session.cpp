@@ -2,6 +2,7 @@
 // Compiled only with the renderer (HM_WITH_VULKAN and HM_BUILD_TOOLS).
 #ifdef HM_HAS_RENDER
 #include "cli/render_session.hpp"
+#include "cli/model_cache.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -29,7 +30,7 @@ Result<ModelPtr> RenderSession::bake(const SceneDesc& scene, int mode_cap) {
                 if (r.all_modes || r.modes > mode_cap) r.modes = mode_cap;
                 r.all_modes = false;
             }
-    auto m = bake_scene(s);
+    auto m = bake_scene_cached(s);  // baked on first use, then from the cache
     if (!m) return m.status();
     return ModelPtr(std::make_shared<const Model>(std::move(m.value())));
 }

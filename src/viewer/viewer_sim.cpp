@@ -1,6 +1,7 @@
 // The viewer's simulation: scene actions (as cmd_simulate.cpp plays them), user
 // constraints, reset and background rebakes.
 #include "viewer/viewer_sim.hpp"
+#include "cli/model_cache.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -28,7 +29,7 @@ Result<std::unique_ptr<ViewerSim>> ViewerSim::create(const std::string& scene_pa
     if (!sc) return sc.status();
     std::unique_ptr<ViewerSim> s(new ViewerSim());
     s->scene_ = std::move(sc.value());
-    Result<Model> m = model_path.empty() ? bake_scene(s->scene_) : load_model(model_path);
+    Result<Model> m = model_path.empty() ? cli::bake_scene_cached(s->scene_) : load_model(model_path);
     if (!m) return m.status();
     if (m->regions.size() != s->scene_.regions.size())
         return Result<std::unique_ptr<ViewerSim>>::failure(model_path + " does not match " + scene_path + ": " +
@@ -312,7 +313,7 @@ bool ViewerSim::request_modes(int direction, std::string& why) {
     bake_result_.reset();
     pending_scene_ = next;
     bake_thread_ = std::thread([this, next] {
-        bake_result_.emplace(bake_scene(next));
+        bake_result_.emplace(cli::bake_scene_cached(next));
         bake_done_ = true;
     });
     return true;
