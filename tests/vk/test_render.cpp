@@ -23,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "tool_runner.hpp"
 #include "cli/render_session.cpp"  // NOLINT(bugprone-suspicious-include): the tool's session, as the CLI runs it
 #include "cli/scene_actions.cpp"   // NOLINT(bugprone-suspicious-include)
 
@@ -91,22 +92,7 @@ RenderSessionOptions options(const std::string& scene, const hm::ModelPtr& model
     return o;
 }
 
-struct Run {
-    int status = -1;
-    std::string out;
-};
-Run run_tool(const std::string& args) {
-    const std::string cmd = std::string(HM_TOOL_PATH) + " " + args + " 2>&1";
-    Run r;
-    FILE* p = popen(cmd.c_str(), "r");
-    REQUIRE(p);
-    std::array<char, 4096> buf{};
-    size_t n;
-    while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
-    const int st = pclose(p);
-    r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-    return r;
-}
+using hmtest::run_tool;  // tests/tool_runner.hpp
 std::string tmp_dir(const std::string& name) {
     const auto d = fs::temp_directory_path() / name;
     fs::remove_all(d);
@@ -238,7 +224,7 @@ TEST_CASE("render: the CLI writes frame PNGs and a timing summary") {
 TEST_CASE("render: bad arguments give one line on stderr and exit 1") {
     const std::string scene = std::string(HM_SCENE_DIR) + "/bar_cantilever.json";
     const std::string dir = tmp_dir("hm_render_bad");
-    auto one_line = [](const Run& r) {
+    auto one_line = [](const hmtest::ToolRun& r) {
         CAPTURE(r.out);
         CHECK(r.status == 1);
         CHECK(r.out.rfind("hybridmodal render: ", 0) == 0);
