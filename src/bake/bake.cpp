@@ -144,7 +144,8 @@ void bake_region(const Model& model, RegionModel& R, const SceneDesc& scene, con
     if (rigid) {
         R.phi = rigidPhi;
         R.psi.setZero(3 * n, rcols);
-        for (int i = 0; i < n; ++i) R.psi.middleRows<3>(3 * i) = rigidRot;
+        if (rcols > 0)  // a fully anchored block has no columns (and no data to take rows of)
+            for (int i = 0; i < n; ++i) R.psi.middleRows<3>(3 * i) = rigidRot;
         R.eigenvalues = Eigen::VectorXd::Zero(rcols);
         R.rigid_modes = rcols;
         t_eig += seconds_since(t0);
