@@ -8,12 +8,12 @@
 #include <nlohmann/json.hpp>
 
 #include "cli/commands.hpp"
+#include "cli/model_cache.hpp"
 #include "cli/scene_actions.hpp"
 #include "hybridmodal/bake.hpp"
 #include "hybridmodal/world.hpp"
 #ifdef HM_HAS_VULKAN
 #include "hybridmodal/vulkan_backend.hpp"
-#include "cli/model_cache.hpp"
 #endif
 
 namespace hm::cli {
