@@ -23,7 +23,8 @@ ViewerApp::~ViewerApp() { shutdown(); }
 
 Status ViewerApp::set_mesh_from_model() {
     const Model& m = *sim->model();
-    if (auto st = renderer->set_mesh(0, m.render.triangles, render::render_vertex_tint(m)); !st) return st;
+    if (auto st = renderer->set_mesh(0, m.render.triangles, render::render_vertex_tint(m), render::default_shading(m)); !st)
+        return st;
     Eigen::Vector3f lo = Eigen::Vector3f::Constant(1e30f), hi = Eigen::Vector3f::Constant(-1e30f);
     std::vector<Eigen::Vector3d> x;
     sim->world().node_positions(sim->body(), x);
