@@ -66,12 +66,12 @@ Status Model::finalize() {
         for (int t : R.tets)
             if (t < 0 || t >= static_cast<int>(tets.size())) return Status::error(where + "tet index out of range");
         R.basis_f.resize(6 * nl, k);
-        for (int i = 0; i < nl; ++i) {
+        for (int i = 0; i < nl && k > 0; ++i) {  // k = 0: a fully anchored rigid block (no data)
             R.basis_f.middleRows(6 * i, 3) = R.phi.middleRows(3 * i, 3).cast<float>();
             R.basis_f.middleRows(6 * i + 3, 3) = R.psi.middleRows(3 * i, 3).cast<float>();
         }
         R.mass_phi.setZero(k, 3);
-        for (int i = 0; i < nl; ++i) R.mass_phi += R.node_mass[i] * R.phi.middleRows(3 * i, 3).transpose();
+        for (int i = 0; i < nl && k > 0; ++i) R.mass_phi += R.node_mass[i] * R.phi.middleRows(3 * i, 3).transpose();
         R.offset = off;
         R.copy_offset = coff;
         off += k;
@@ -152,10 +152,14 @@ Status Model::finalize() {
         const auto& B = regions[I.region_b];
         for (int c : I.constrained) {
             const int la = I.local_a[c], lb = I.local_b[c];
-            boundary_G_raw.block(row, A.offset, 3, A.modes()) = A.phi.middleRows(3 * la, 3);
-            boundary_G_raw.block(row, B.offset, 3, B.modes()) = -B.phi.middleRows(3 * lb, 3);
-            boundary_G_raw.block(row + 3, A.offset, 3, A.modes()) = L * A.psi.middleRows(3 * la, 3);
-            boundary_G_raw.block(row + 3, B.offset, 3, B.modes()) = -L * B.psi.middleRows(3 * lb, 3);
+            if (A.modes() > 0) {  // a fully anchored block has no columns (and no data)
+                boundary_G_raw.block(row, A.offset, 3, A.modes()) = A.phi.middleRows(3 * la, 3);
+                boundary_G_raw.block(row + 3, A.offset, 3, A.modes()) = L * A.psi.middleRows(3 * la, 3);
+            }
+            if (B.modes() > 0) {
+                boundary_G_raw.block(row, B.offset, 3, B.modes()) = -B.phi.middleRows(3 * lb, 3);
+                boundary_G_raw.block(row + 3, B.offset, 3, B.modes()) = -L * B.psi.middleRows(3 * lb, 3);
+            }
             row += 6;
         }
     }
@@ -182,7 +186,7 @@ Status Model::finalize() {
     if (floating) {
         floating_G.setZero(6, total_modes);
         for (const auto& R : regions)
-            for (int i = 0; i < R.local_nodes(); ++i) {
+            for (int i = 0; i < R.local_nodes() && R.modes() > 0; ++i) {
                 const double mi = R.node_mass[i];
                 const Eigen::Vector3d r = rest_positions[R.nodes[i]] - frame_com;
                 Eigen::Matrix3d rx;

@@ -82,9 +82,12 @@ void manip_rows(const Body& b, const Manip& c, const Eigen::VectorXd& ql, Eigen:
     const auto& R = m.regions[c.region];
     const int k = R.modes();
     if (c.kind == Manip::Kind::Position) {
-        const Eigen::Matrix<double, 3, Eigen::Dynamic> phi = R.phi.middleRows(3 * c.local, 3);
+        // k = 0 (a fully anchored block): no columns, and no data to take rows of.
+        const Eigen::Matrix<double, 3, Eigen::Dynamic> phi =
+            k > 0 ? Eigen::Matrix<double, 3, Eigen::Dynamic>(R.phi.middleRows(3 * c.local, 3))
+                  : Eigen::Matrix<double, 3, Eigen::Dynamic>(3, 0);
         const Eigen::VectorXd qr = ql.segment(R.offset, k);
-        Eigen::Vector3d u = phi * qr;
+        Eigen::Vector3d u = k > 0 ? Eigen::Vector3d(phi * qr) : Eigen::Vector3d::Zero();
         const Eigen::Vector3d xm = b.desc.transform.inverse() * c.target;  // world -> model
         target = xm - m.rest_positions[c.node];
         if (b.desc.warping && k) {
@@ -105,7 +108,9 @@ void manip_rows(const Body& b, const Manip& c, const Eigen::VectorXd& ql, Eigen:
         }
         return;
     }
-    if (c.kind == Manip::Kind::NodeOrientation) {
+    if (k == 0) {
+        // a fully anchored block: the rows stay zero (the miss is reported)
+    } else if (c.kind == Manip::Kind::NodeOrientation) {
         rows.middleCols(R.offset, k) = R.psi.middleRows(3 * c.local, 3);
     } else {
         Eigen::MatrixXd mean = Eigen::MatrixXd::Zero(3, k);
