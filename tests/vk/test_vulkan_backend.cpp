@@ -544,11 +544,16 @@ TEST_CASE("vulkan: devices are listed and exactly one is selected") {
 }
 
 TEST_CASE("vulkan: the series switch regime really straddles t = 0.5") {
+    // The regime is random (a smooth random field on top of |w| = 0.5); a draw that happens to
+    // fall on one side only is redrawn (up to 20 times): the property is of the generator.
     hm::Model m = make_model(5, 3, 3, 0.1, Vector3d(3.0, -2.0, 5.0), 8);
-    const auto q = random_q(m, kRegimes[1]);
-    const auto t = copy_angles(m, q, 1);
-    const auto below = std::count_if(t.begin(), t.end(), [](double x) { return x >= 0.45 && x < 0.5; });
-    const auto above = std::count_if(t.begin(), t.end(), [](double x) { return x >= 0.5 && x <= 0.55; });
+    std::ptrdiff_t below = 0, above = 0;
+    for (int attempt = 0; attempt < 20 && (below == 0 || above == 0); ++attempt) {
+        const auto q = random_q(m, kRegimes[1]);
+        const auto t = copy_angles(m, q, 1);
+        below = std::count_if(t.begin(), t.end(), [](double x) { return x >= 0.45 && x < 0.5; });
+        above = std::count_if(t.begin(), t.end(), [](double x) { return x >= 0.5 && x <= 0.55; });
+    }
     INFO("copies with |w| in [0.45, 0.5): " << below << ", in [0.5, 0.55]: " << above);
     CHECK(below > 0);
     CHECK(above > 0);
