@@ -5,13 +5,22 @@
 set -eu
 cd "$(dirname "$0")/.."
 SECS="${1:-30}"
-CC=clang CXX=clang++ cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHM_SANITIZE=ON \
-  -DHM_BUILD_FUZZERS=ON -DHM_WITH_VULKAN=OFF -DHM_BUILD_BENCH=OFF >/dev/null
-cmake --build build-asan -j"$(nproc)"
-ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 ./build-asan/tests/hm_tests
+# Folder: $HM_ASAN_BUILD_DIR, default build-asan (options: scripts/configure.sh asan).
+A="${HM_ASAN_BUILD_DIR:-build-asan}"
+HM_BUILD_DIR="$A" ./scripts/configure.sh asan
+cmake --build "$A" -j"$(nproc)"
+[ -x "$A/tests/hm_tests" ] || { echo "sanitize.sh: $A/tests/hm_tests was not built" >&2; exit 1; }
+ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 "$A/tests/hm_tests"
 for f in mesh scene model; do
-  mkdir -p build-asan/corpus/$f
-  TMPDIR=/dev/shm ./build-asan/fuzz/fuzz_$f -max_total_time="$SECS" -timeout=10 -rss_limit_mb=2048 \
-    -print_final_stats=0 build-asan/corpus/$f fuzz/corpus/$f 2>&1 | tail -2
+  mkdir -p "$A"/corpus/$f
+  # No pipe into tail: its status would hide a fuzzer's crash (sh has no pipefail).
+  rc=0
+  TMPDIR=/dev/shm "$A"/fuzz/fuzz_$f -max_total_time="$SECS" -timeout=10 -rss_limit_mb=2048 \
+    -print_final_stats=0 "$A"/corpus/$f fuzz/corpus/$f > "$A/fuzz_$f.log" 2>&1 || rc=$?
+  tail -2 "$A/fuzz_$f.log"
+  if [ "$rc" -ne 0 ]; then
+    echo "sanitize.sh: fuzz_$f failed (status $rc), log: $A/fuzz_$f.log" >&2
+    exit 1
+  fi
 done
 echo "sanitizers and fuzzers: clean"

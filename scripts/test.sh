@@ -2,19 +2,28 @@
 # Quick start, command 2: install dependencies, build everything, run every test
 # (unit/integration tests incl. Vulkan on lavapipe with validation layers, the
 # installed-package consumer check, bounded fuzzing, sanitizer build of the tests).
+# Build folder: $HM_BUILD_DIR (default build/, shared with demo.sh: every option is named
+# in scripts/configure.sh, so the order the two run in does not matter).
+# HM_SKIP_DEPS=1 skips install-deps.sh; HM_CONFIGURE_ONLY=1 stops after configuring
+# (tests/scripts/check_script_configure.sh); HM_SKIP_SLOW=1 skips sanitize.sh.
 set -eu
 cd "$(dirname "$0")/.."
-./scripts/install-deps.sh
+B="${HM_BUILD_DIR:-build}"
+export HM_BUILD_DIR="$B"
+[ "${HM_SKIP_DEPS:-0}" = "1" ] || ./scripts/install-deps.sh
 JOBS="$(nproc)"
-cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null
-cmake --build build -j"$JOBS"
-ctest --test-dir build --output-on-failure
+./scripts/configure.sh test
+[ "${HM_CONFIGURE_ONLY:-0}" = "1" ] && exit 0
+cmake --build "$B" -j"$JOBS"
+# --no-tests=error: a folder configured without tests fails here instead of passing.
+ctest --test-dir "$B" --output-on-failure --no-tests=error
 # Installed package: find_package(hybridmodal) from a consumer project.
-rm -rf build/install build/consumer
-cmake --install build --prefix build/install >/dev/null
-cmake -S tests/consumer -B build/consumer -DCMAKE_PREFIX_PATH="$PWD/build/install" >/dev/null
-cmake --build build/consumer -j"$JOBS"
-./build/consumer/consumer
+rm -rf "$B/install" "$B/consumer"
+cmake --install "$B" --prefix "$B/install" >/dev/null
+case "$B" in /*) prefix="$B/install" ;; *) prefix="$PWD/$B/install" ;; esac
+cmake -S tests/consumer -B "$B/consumer" -DCMAKE_PREFIX_PATH="$prefix" >/dev/null
+cmake --build "$B/consumer" -j"$JOBS"
+"$B/consumer/consumer"
 if [ "${HM_SKIP_SLOW:-0}" != "1" ]; then
   ./scripts/sanitize.sh 30
 fi

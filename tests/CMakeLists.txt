@@ -43,3 +43,10 @@ if(HM_VIEWER_BUILT)
     message(STATUS "xvfb-run not found: the viewer test (viewer_xvfb) is not registered")
   endif()
 endif()
+
+# The README quick start's scripts, demo.sh then test.sh in one build folder: their
+# configure steps leave a folder with tests in it (tests/scripts/check_script_configure.sh).
+add_test(NAME scripts_configure
+  COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/scripts/check_script_configure.sh ${CMAKE_SOURCE_DIR}
+          ${CMAKE_CURRENT_BINARY_DIR}/scripts_configure)
+set_tests_properties(scripts_configure PROPERTIES TIMEOUT 300)

@@ -1,0 +1,34 @@
+#!/bin/sh
+# Configures a build folder for one of the scripts, naming every option explicitly so
+# that what one script leaves in a folder's CMakeCache.txt never changes what another
+# builds (demo.sh and test.sh share build/: demo first, then test, or the other way
+# round, on one checkout). Used by demo.sh, test.sh, sanitize.sh, and checked by
+# tests/scripts/check_script_configure.sh (ctest: scripts_configure).
+# usage: scripts/configure.sh demo|test|asan [EXTRA CMAKE ARGS...]
+# The folder is $HM_BUILD_DIR (default: build for demo/test, build-asan for asan).
+set -eu
+cd "$(dirname "$0")/.."
+profile="${1:?usage: scripts/configure.sh demo|test|asan}"
+shift
+case "$profile" in
+  demo)
+    # The tool only (demo.sh builds hybridmodal_cli): no test targets to configure.
+    dir="${HM_BUILD_DIR:-build}"
+    set -- -DCMAKE_BUILD_TYPE=Release -DHM_WITH_VULKAN=ON -DHM_BUILD_TOOLS=ON -DHM_BUILD_TESTS=OFF \
+      -DHM_BUILD_BENCH=ON -DHM_BUILD_SAMPLES=ON -DHM_BUILD_FUZZERS=OFF -DHM_SANITIZE=OFF "$@" ;;
+  test)
+    # Everything the test suite covers (the tool and samples are driven by tests).
+    dir="${HM_BUILD_DIR:-build}"
+    set -- -DCMAKE_BUILD_TYPE=Release -DHM_WITH_VULKAN=ON -DHM_BUILD_TOOLS=ON -DHM_BUILD_TESTS=ON \
+      -DHM_BUILD_BENCH=ON -DHM_BUILD_SAMPLES=ON -DHM_BUILD_FUZZERS=OFF -DHM_SANITIZE=OFF "$@" ;;
+  asan)
+    # clang with ASan/UBSan, libFuzzer targets, CPU only (sanitize.sh).
+    dir="${HM_BUILD_DIR:-build-asan}"
+    export CC=clang CXX=clang++
+    set -- -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHM_WITH_VULKAN=OFF -DHM_BUILD_TOOLS=ON -DHM_BUILD_TESTS=ON \
+      -DHM_BUILD_BENCH=OFF -DHM_BUILD_SAMPLES=ON -DHM_BUILD_FUZZERS=ON -DHM_SANITIZE=ON "$@" ;;
+  *)
+    echo "scripts/configure.sh: unknown profile '$profile' (demo|test|asan)" >&2
+    exit 2 ;;
+esac
+cmake -S . -B "$dir" "$@" >/dev/null
