@@ -1,6 +1,6 @@
 // Beam convergence: a clamped steel cantilever meshed with 5-tet cubes must
 // approach Timoshenko theory from above, monotonically, as the mesh is refined
-// (DESIGN.md 1.3; the full table is docs/BEAM.md, made by bench/bench_beam).
+// (docs/BEAM.md: conventions, reference values and the full table, made by bench/bench_beam).
 #include <doctest/doctest.h>
 
 #include <algorithm>
@@ -126,6 +126,6 @@ TEST_CASE("beam: first bending frequency converges to Timoshenko from above, mon
         err.push_back(e);
     }
     for (size_t i = 1; i < err.size(); ++i) CHECK(err[i] < err[i - 1]);
-    CHECK(err.back() < 0.10);   // DESIGN.md 1.3: +6.4% at 40x4x4
+    CHECK(err.back() < 0.10);   // docs/BEAM.md: +6.46% at 40x4x4
     CHECK(err.back() > 0.03);   // ... and not suspiciously better than linear tets can be
 }

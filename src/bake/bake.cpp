@@ -14,8 +14,9 @@
 namespace hm {
 
 int default_constrained_cap(int k, int pieces) {
-    // 6 * cap ~ 0.55 k keeps boundary deviation low while leaving the region free (DESIGN.md 1.3;
-    // measured on the hybrid bar2, 50 modes: cap 4 -> 0.49%, cap 5 -> 0.18% max deviation).
+    // 6 * cap ~ 0.55 k keeps boundary deviation low while leaving the region free (docs/RUNTIME.md,
+    // the interface cap; measured on the hybrid bar2, 50 modes: cap 4 -> 0.49%, cap 5 -> 0.18% max
+    // deviation).
     // The budget of 0.55 k rows is shared by every interface piece that constrains the region:
     // a bone that cuts through a limb touches the flesh in two pieces, and each piece gets half.
     return std::max(1, static_cast<int>(std::lround(0.55 * k / (6.0 * std::max(1, pieces)))));
