@@ -40,7 +40,7 @@ endif()
 # ---- library ---------------------------------------------------------------
 file(GLOB HM_CORE_SOURCES CONFIGURE_DEPENDS
   src/mesh/*.cpp src/fem/*.cpp src/bake/*.cpp src/model/*.cpp src/scene/*.cpp
-  src/runtime/*.cpp src/backend/cpu/*.cpp src/reference/*.cpp)
+  src/runtime/*.cpp src/backend/cpu/*.cpp src/reference/*.cpp src/contact/*.cpp)
 add_library(hybridmodal ${HM_CORE_SOURCES})
 add_library(hybridmodal::hybridmodal ALIAS hybridmodal)
 target_include_directories(hybridmodal

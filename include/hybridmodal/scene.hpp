@@ -53,6 +53,12 @@ struct RegionDesc {
 
 enum class Integrator : uint8_t { BackwardEuler = 0, Newmark = 1 };
 
+/// Where a body's contact sample points come from (docs/CONTACT.md).
+enum class ContactSamples : uint8_t {
+    TetBoundary = 0,    ///< the nodes of the tet mesh's boundary faces
+    RenderSurface = 1,  ///< the vertices of the embedded render surface (needs "surface")
+};
+
 struct SimulationDesc {
     double dt = 0.01;                       ///< time step [s]
     Integrator integrator = Integrator::BackwardEuler;
@@ -60,6 +66,7 @@ struct SimulationDesc {
     double beta = 0.0;                      ///< Rayleigh stiffness damping [s]
     Eigen::Vector3d gravity{0, -9.81, 0};   ///< [m/s^2]
     bool warping = true;
+    ContactSamples contact_samples = ContactSamples::TetBoundary;  ///< "contact_samples"
 };
 
 /// A timed action for `simulate`. Keys are linearly interpolated in time and
@@ -87,6 +94,24 @@ struct InitialState {
     Eigen::Vector3d angular_velocity = Eigen::Vector3d::Zero();  ///< [rad/s]
 };
 
+/// A collider of the scene ("colliders", docs/SCENE.md): shape parameters in world
+/// coordinates [m, rad]. Checked by the parser; make_collider (colliders.hpp) builds it.
+struct ColliderDesc {
+    enum class Type : uint8_t { Plane = 0, Sphere = 1, Box = 2, Capsule = 3, Mesh = 4 } type = Type::Plane;
+    Eigen::Vector3d point = Eigen::Vector3d::Zero();      ///< plane: a point on it [m]
+    Eigen::Vector3d normal = Eigen::Vector3d::UnitY();    ///< plane: outward normal (normalised)
+    Eigen::Vector3d center = Eigen::Vector3d::Zero();     ///< sphere, box [m]
+    double radius = 0;                                    ///< sphere, capsule [m], >= 0
+    Eigen::Vector3d half_extents = Eigen::Vector3d::Zero();  ///< box [m], > 0
+    Eigen::Vector3d rotation = Eigen::Vector3d::Zero();   ///< box: rotation vector [rad]
+    Eigen::Vector3d a = Eigen::Vector3d::Zero();          ///< capsule segment ends [m]
+    Eigen::Vector3d b = Eigen::Vector3d::Zero();
+    std::string path;                                     ///< mesh: file, resolved against the scene's folder
+    double friction = 0.5;                                ///< Coulomb coefficient, >= 0
+    double restitution = 0.0;                             ///< in [0, 1]
+    std::string where;                                    ///< "<scene>: colliders[i]" for messages
+};
+
 struct SceneDesc {
     std::string path;          ///< the scene file (empty for in-memory scenes)
     std::string mesh;          ///< tet mesh path, resolved against the scene's folder
@@ -103,6 +128,10 @@ struct SceneDesc {
     SimulationDesc simulation;
     std::vector<ActionDesc> actions;
     InitialState initial;
+    /// "instances": several bodies of the same model, each with its own initial state.
+    /// Empty when not given; when given (at least one), `initial` is instances[0].
+    std::vector<InitialState> instances;
+    std::vector<ColliderDesc> colliders;  ///< "colliders"
 };
 
 /// Parses a scene from JSON text. `base_dir` resolves relative paths; `source`

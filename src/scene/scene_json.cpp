@@ -12,6 +12,7 @@
 
 #include "hybridmodal/scene.hpp"
 #include "json_util.hpp"
+#include "scene/collider_json.hpp"
 
 namespace hm {
 namespace {
@@ -171,7 +172,7 @@ std::vector<RegionDesc> parse_regions(const Value& v, const std::map<std::string
 }
 
 SimulationDesc parse_simulation(const Value& v) {
-    const Obj o(v, {"dt", "integrator", "damping", "gravity", "warping"}, "simulation settings");
+    const Obj o(v, {"dt", "integrator", "damping", "gravity", "warping", "contact_samples"}, "simulation settings");
     SimulationDesc s;
     if (const auto dt = o.get("dt")) s.dt = positive(*dt);
     if (const auto i = o.get("integrator"))
@@ -184,6 +185,9 @@ SimulationDesc parse_simulation(const Value& v) {
     }
     if (const auto g = o.get("gravity")) s.gravity = vec3(*g);
     if (const auto w = o.get("warping")) s.warping = boolean(*w);
+    if (const auto c = o.get("contact_samples"))
+        s.contact_samples = choice(*c, {"tet_boundary", "render_surface"}) == 0 ? ContactSamples::TetBoundary
+                                                                                 : ContactSamples::RenderSurface;
     return s;
 }
 
@@ -245,7 +249,7 @@ InitialState parse_initial(const Value& v) {
 SceneDesc parse_document(const json& doc, const std::string& base_dir) {
     const Obj o({&doc, ""},
                 {"mesh", "surface", "materials", "mass", "regions", "anchors", "interface", "simulation",
-                 "actions", "initial"},
+                 "actions", "initial", "instances", "colliders"},
                 "a scene");
     SceneDesc s;
     s.mesh = resolve(nonempty_string(o.need("mesh")), base_dir);
@@ -266,6 +270,14 @@ SceneDesc parse_document(const json& doc, const std::string& base_dir) {
     if (const auto actions = o.get("actions"))
         for (const Value& a : array(*actions)) s.actions.push_back(parse_action(a, s.regions));
     if (const auto init = o.get("initial")) s.initial = parse_initial(*init);
+    if (const auto inst = o.get("instances")) {
+        if (o.get("initial")) fail(inst->path, "give either 'initial' or 'instances', not both");
+        for (const Value& i : array(*inst, 1)) s.instances.push_back(parse_initial(i));
+        s.initial = s.instances.front();
+    }
+    if (const auto c = o.get("colliders")) s.colliders = parse_colliders(*c, base_dir);
+    if (s.simulation.contact_samples == ContactSamples::RenderSurface && s.surface.empty())
+        fail("simulation.contact_samples", "\"render_surface\" needs a \"surface\" in the scene");
     return s;
 }
 
@@ -277,7 +289,9 @@ Result<SceneDesc> parse_scene(const std::string& json_text, const std::string& b
     try {
         json doc;
         if (auto err = parse_json(json_text, src, doc)) return Result<SceneDesc>::failure(std::move(*err));
-        return parse_document(doc, base_dir);
+        SceneDesc s = parse_document(doc, base_dir);
+        for (size_t i = 0; i < s.colliders.size(); ++i) s.colliders[i].where = src + ": " + item_path("colliders", i);
+        return s;
     } catch (const Error& e) {
         return Result<SceneDesc>::failure(src + ": " + (e.path.empty() ? "" : e.path + ": ") + e.what);
     } catch (const std::exception& e) {
