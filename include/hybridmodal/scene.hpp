@@ -59,6 +59,18 @@ enum class ContactSamples : uint8_t {
     RenderSurface = 1,  ///< the vertices of the embedded render surface (needs "surface")
 };
 
+/// How the rigid regions of a hybrid body move (docs/RUNTIME.md, "Rigid regions").
+enum class RigidKinematics : uint8_t {
+    /// True rigid bodies (default): x = c + R (X - c0), the rotation exact at any angle,
+    /// the reduced velocity the body twist, the pose moved by the SE(3) exponential; the
+    /// fortified interface rows are linearised each step and corrected until they hold.
+    Exact,
+    /// The paper's form: the rigid modes warped like the flesh, u = W(theta) Phi q, so
+    /// the part's translation is turned by its own rotation (a displaced part that turns
+    /// orbits its rest position). Kept to measure the difference.
+    Warped,
+};
+
 struct SimulationDesc {
     double dt = 0.01;                       ///< time step [s]
     Integrator integrator = Integrator::BackwardEuler;
@@ -66,6 +78,7 @@ struct SimulationDesc {
     double beta = 0.0;                      ///< Rayleigh stiffness damping [s]
     Eigen::Vector3d gravity{0, -9.81, 0};   ///< [m/s^2]
     bool warping = true;
+    RigidKinematics rigid_kinematics = RigidKinematics::Exact;  ///< "rigid_kinematics": "exact" | "warped"
     ContactSamples contact_samples = ContactSamples::TetBoundary;  ///< "contact_samples"
 };
 

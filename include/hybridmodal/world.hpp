@@ -44,7 +44,8 @@ struct BodyDesc {
     Integrator integrator = Integrator::BackwardEuler;
     double alpha = 0.0;   ///< Rayleigh mass damping [1/s]
     double beta = 0.0;    ///< Rayleigh stiffness damping [s]
-    bool warping = true;  ///< false: pure linear modal dynamics
+    bool warping = true;  ///< false: pure linear modal dynamics (rigid regions linear too)
+    RigidKinematics rigid_kinematics = RigidKinematics::Exact;  ///< with warping on
     bool gravity = true;  ///< apply the world's gravity
     /// Hard position constraints with warping are nonlinear in q (x = X + W(Psi q) Phi q):
     /// each step linearises them at the current iterate (including dW/dq) and re-solves,
@@ -91,6 +92,11 @@ struct BodyStats {
     /// [rad] for orientation constraints. 0 without hard constraints.
     double constraint_residual = 0;
     int constraint_iterations = 0;    ///< linearise-and-solve passes of the last step's constrained solve
+    /// What the last step left of the fortified interface rows (and, for free bodies, the
+    /// mean-axis conditions), Euclidean norm [m; rotation rows times the model size]. With
+    /// exact rigid kinematics the rows are nonlinear and are corrected until this is within
+    /// the body's constraint_tolerance; otherwise they are linear and met to rounding.
+    double boundary_residual = 0;
     double boundary_deviation = 0;    ///< max |x_a - x_b| over all interface node copies [m]
     double rigid_distortion = 0;      ///< max relative change of pairwise node distances in rigid regions
     double max_modal_rotation = 0;    ///< max |w| = |Psi_i q| over deformable nodes [rad]

@@ -20,6 +20,7 @@ BodyDesc scene_body_desc(const SceneDesc& scene, const SimulationDesc& sim, cons
     bd.alpha = sim.alpha;
     bd.beta = sim.beta;
     bd.warping = sim.warping;
+    bd.rigid_kinematics = sim.rigid_kinematics;
     // Initial state about the centre of mass (free bodies): rotation about the com, then placed.
     const auto& in = scene.initial;
     const double angle = in.rotation.norm();

@@ -175,6 +175,7 @@ Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const 
         bd.alpha = sim.alpha;
         bd.beta = sim.beta;
         bd.warping = sim.warping;
+    bd.rigid_kinematics = sim.rigid_kinematics;
         bd.linear_velocity = scene.initial.velocity;
         bd.angular_velocity = scene.initial.angular_velocity;
         auto body = world.create_body(model, bd);

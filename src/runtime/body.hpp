@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "hybridmodal/world.hpp"
+#include "runtime/rigid_kinematics.hpp"
 
 namespace hm::rt {
 
@@ -60,7 +61,10 @@ struct Body {
     std::vector<std::pair<int, Eigen::Vector3d>> forces;  ///< (copy index, model-space force [N]) this step
     std::vector<uint32_t> constraints;    ///< constraint slots (world-level) on this body
     SchurCache schur;
+    /// Rigid regions with reduced coordinates (exact rigid kinematics; rigid_kinematics.hpp).
+    std::vector<RigidMap> rigid;
     double last_residual = 0;
+    double last_boundary_residual = 0;
     int last_iterations = 0;
     int last_free_dofs = 0;
     int last_active = 0;

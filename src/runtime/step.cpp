@@ -28,6 +28,7 @@
 
 #include "hybridmodal/warping.hpp"
 #include "runtime/body.hpp"
+#include "runtime/rigid_kinematics.hpp"
 
 namespace hm::rt {
 namespace {
@@ -174,7 +175,12 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
         acc = F_l / m.frame_mass;
         om = Rt.transpose() * b.frame.omega();
     }
-    const Eigen::VectorXd f = reduced_force(b, g_model, acc, om);
+    // Exact rigid kinematics (rigid_kinematics.hpp): rigid regions' velocities are body
+    // twists, their coordinates follow the pose nonlinearly, and the rows are corrected.
+    const bool exact = b.desc.warping && b.desc.rigid_kinematics == RigidKinematics::Exact && !b.rigid.empty();
+    Eigen::VectorXd f = reduced_force(b, g_model, acc, om);
+    if (exact)
+        for (const auto& g : b.rigid) f.segment(g.offset, g.k) += gyroscopic_force(g, b.v.data() + g.offset);
 
     const Eigen::VectorXd& lam = S.lambda;
     const Eigen::VectorXd& C = S.damping;
@@ -204,11 +210,12 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
     const int p = 3 * nm;
     Eigen::VectorXd eps = Eigen::VectorXd::Zero(p);
     int hard_rows = 0;
-    bool nonlinear = false;  // hard or soft position rows under warping
+    bool nonlinear = exact && rb > 0;  // hard or soft position rows under warping, or rows on exact rigid parts
     for (int i = 0; i < nm; ++i) {
         if (manips[i]->stiffness > 0) eps.segment<3>(3 * i).setConstant(1.0 / (h * cf.hq * manips[i]->stiffness));
         else hard_rows += 3;
-        nonlinear = nonlinear || (manips[i]->kind == Manip::Kind::Position && b.desc.warping);
+        nonlinear = nonlinear || (manips[i]->kind == Manip::Kind::Position && b.desc.warping) ||
+                    (exact && m.regions[manips[i]->region].kind == RegionKind::Rigid);
     }
     // A^-1 G^T for the manipulation rows (modal diagonal, frame blocks 1/M and I^-1).
     auto ainv_gt = [&](const Eigen::MatrixXd& G) {
@@ -220,9 +227,26 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
         }
         return out;
     };
-    // The q reached with velocity u (modal part) over this step.
-    auto q_of = [&](const Eigen::VectorXd& u) -> Eigen::VectorXd { return b.q + cf.hq * (cf.theta0 * b.v + u.head(Q)); };
-    double residual = 0;
+    // The q reached with velocity u (modal part) over this step: linear, except for exact
+    // rigid regions, whose pose moves by the SE(3) exponential of the twist increment.
+    auto q_of = [&](const Eigen::VectorXd& u) -> Eigen::VectorXd {
+        Eigen::VectorXd q = b.q + cf.hq * (cf.theta0 * b.v + u.head(Q));
+        if (exact)
+            for (const auto& g : b.rigid) {
+                const Eigen::VectorXd delta = cf.hq * (cf.theta0 * b.v.segment(g.offset, g.k) + u.segment(g.offset, g.k));
+                advance(g, b.q.data() + g.offset, delta.data(), q.data() + g.offset);
+            }
+        return q;
+    };
+    // Rows G (in q) -> rows in the velocities: rigid columns times N = dq/d(twist increment).
+    auto apply_N = [&](Eigen::Ref<Eigen::MatrixXd> G, const std::vector<Eigen::MatrixXd>& N) {
+        for (size_t i = 0; i < b.rigid.size(); ++i) {
+            const auto& g = b.rigid[i];
+            const Eigen::MatrixXd cols = G.middleCols(g.offset, g.k) * N[i];
+            G.middleCols(g.offset, g.k) = cols;
+        }
+    };
+    double residual = 0, boundary_residual = 0;
     int iterations = 0;
     std::vector<double> orient_miss2;  // squared misses of hard orientation rows (floating: re-used after the step)
     int free = Q - rb + (b.floating ? 6 : 0);
@@ -231,66 +255,90 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
     if (b.floating) u1.segment<3>(Q) = V1, u1.tail<3>() = W1;
     if (rb > 0 || p > 0) {
         const Eigen::VectorXd u_free = u1;  // unconstrained velocities
-        const Eigen::VectorXd rhs_b = -(m.boundary_G * b.q) / cf.hq - cf.theta0 * (m.boundary_G * b.v);
-        const Eigen::VectorXd r_b = m.boundary_G * v1 - rhs_b;  // S mu = G u* - rhs
-        if (p == 0) {
+        if (p == 0 && !exact) {
+            // Linear, constant boundary rows: one solve with the cached factor.
+            const Eigen::VectorXd rhs_b = -(m.boundary_G * b.q) / cf.hq - cf.theta0 * (m.boundary_G * b.v);
+            const Eigen::VectorXd r_b = m.boundary_G * v1 - rhs_b;  // S mu = G u* - rhs
             u1.head(Q) -= S.GbAinv.transpose() * S.Sbb.solve(r_b);
         } else {
-            // One linearise-and-solve pass: the rows linearised at q_lin, the KKT system solved for
-            // u = base - A^-1 G^T mu. The first pass starts from the unconstrained velocities; a
-            // correction pass starts from the previous pass's u (linearised at the q it reaches)
-            // and finds the smallest change, in the A norm, that puts the hard rows on target while
-            // keeping the boundary rows (soft rows resist the change with their compliance). So the
-            // iteration is a Newton projection onto the constraints: it converges quadratically in
-            // the miss and moves the state along the constraints only by O(miss). Returns the
-            // velocities, the rank of the eliminated manipulation block, and the true residual.
-            Eigen::MatrixXd Gm(p, D);
+            // One linearise-and-solve pass: the rows linearised at q_lin = q_of(u_lin), the KKT
+            // system solved for u = base - A^-1 G^T mu. The first pass starts from the unconstrained
+            // velocities; a correction pass starts from the previous pass's u (linearised at the q it
+            // reaches) and finds the smallest change, in the A norm, that puts the hard rows on target
+            // while keeping the boundary rows (soft rows resist the change with their compliance). So
+            // the iteration is a Newton projection onto the constraints: it converges quadratically in
+            // the miss and moves the state along the constraints only by O(miss). A row g(q) = d is
+            // linearised as G N (u - u_lin) hq = d - g(q_lin) (N = I but for exact rigid regions).
+            // Returns the velocities, the rank of the eliminated manipulation block, and the true
+            // residuals (hard manipulation rows; boundary rows).
+            Eigen::MatrixXd Gm(p, D), Gm_raw(p, D), Gb_e, GbAinv_e;
+            Eigen::LLT<Eigen::MatrixXd> Sbb_e;
             Eigen::VectorXd dm(p);
             std::vector<double> omiss;
-            auto pass = [&](const Eigen::VectorXd& q_lin, const Eigen::VectorXd& base, bool correct, Eigen::VectorXd& u,
-                            int& rank, double& res) {
-                for (int i = 0; i < nm; ++i) {
-                    Eigen::Vector3d t;
-                    manip_rows(b, *manips[i], q_lin, Gm.middleRows(3 * i, 3), t, frame_scale);
-                    dm.segment<3>(3 * i) = t;
+            auto pass = [&](const Eigen::VectorXd& u_lin, const Eigen::VectorXd& q_lin, const Eigen::VectorXd& base,
+                            bool correct, Eigen::VectorXd& u, int& rank, double& res, double& res_b) {
+                std::vector<Eigen::MatrixXd> N;
+                if (exact)
+                    for (const auto& g : b.rigid) N.push_back(jacobian(g, q_lin.data() + g.offset));
+                const Eigen::MatrixXd* Gb = &m.boundary_G;
+                const Eigen::MatrixXd* GbAinv = &S.GbAinv;
+                const Eigen::LLT<Eigen::MatrixXd>* Sbb = &S.Sbb;
+                if (exact && rb > 0) {
+                    Gb_e = m.boundary_G;
+                    apply_N(Gb_e, N);
+                    GbAinv_e = Gb_e * S.Ainv.asDiagonal();
+                    Sbb_e.compute(GbAinv_e * Gb_e.transpose());
+                    Gb = &Gb_e, GbAinv = &GbAinv_e, Sbb = &Sbb_e;
                 }
-                const Eigen::VectorXd rhs_m = (dm - Gm.leftCols(Q) * b.q) / cf.hq - cf.theta0 * (Gm.leftCols(Q) * b.v);
-                Eigen::VectorXd r_m = Gm * base - rhs_m;
-                if (correct)
-                    for (int i = 0; i < p; ++i)
-                        if (eps[i] > 0) r_m[i] = 0;
-                const Eigen::VectorXd r_bb = correct ? Eigen::VectorXd(m.boundary_G * base.head(Q) - rhs_b) : r_b;
-                const Eigen::MatrixXd AGm = ainv_gt(Gm);
-                Eigen::MatrixXd T = Gm * AGm;
-                // Rank decisions relative to what the rows could do without the boundary rows: after
-                // the elimination below, a direction the boundary rows already fix leaves only
-                // rounding noise in T, which must read as "no freedom", not as a tiny pivot.
-                const double scale = T.diagonal().cwiseAbs().maxCoeff();
-                T.diagonal() += eps;
-                Eigen::VectorXd tr = r_m;
-                Eigen::MatrixXd X;  // S_bb^-1 S_bm
-                if (rb > 0) {
-                    const Eigen::MatrixXd Sbm = S.GbAinv * Gm.leftCols(Q).transpose();
-                    X = S.Sbb.solve(Sbm);
-                    T -= Sbm.transpose() * X;
-                    tr -= X.transpose() * r_bb;
-                }
-                // The decomposition's threshold is relative to its own largest pivot (~ the largest
-                // column norm of T); set it so that pivots below 1e-10 * scale count as zero (and never
-                // below 1e-10 of the largest pivot, as before).
-                const double tmax = T.colwise().norm().maxCoeff();
-                Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod;
-                cod.setThreshold(tmax > 1e-10 * scale && tmax > 0 ? std::max(1e-10, 1e-10 * scale / tmax) : 1.0);
-                cod.compute(T);
-                const Eigen::VectorXd mu_m = cod.solve(tr);
-                rank = static_cast<int>(cod.rank());
+                Eigen::VectorXd r_bb;
+                if (rb > 0) r_bb = *Gb * (base.head(Q) - u_lin) + (m.boundary_G * q_lin) / cf.hq;  // G u - rhs_b
+                Eigen::VectorXd mu_m;
                 u = base;
-                if (rb > 0) u.head(Q) -= S.GbAinv.transpose() * (S.Sbb.solve(r_bb) - X * mu_m);
-                u -= AGm * mu_m;
-                // True misses of the hard rows at the q this pass reaches: position rows from the
-                // reconstructed node (the backends' maths), orientation rows (linear) from the rows.
+                if (p > 0) {
+                    for (int i = 0; i < nm; ++i) {
+                        Eigen::Vector3d t;
+                        manip_rows(b, *manips[i], q_lin, Gm.middleRows(3 * i, 3), t, frame_scale);
+                        dm.segment<3>(3 * i) = t;
+                    }
+                    Gm_raw = Gm;
+                    if (exact) apply_N(Gm.leftCols(Q), N);
+                    const Eigen::VectorXd rhs_m = (dm - Gm_raw.leftCols(Q) * q_lin) / cf.hq + Gm.leftCols(Q) * u_lin;
+                    Eigen::VectorXd r_m = Gm * base - rhs_m;
+                    if (correct)
+                        for (int i = 0; i < p; ++i)
+                            if (eps[i] > 0) r_m[i] = 0;
+                    const Eigen::MatrixXd AGm = ainv_gt(Gm);
+                    Eigen::MatrixXd T = Gm * AGm;
+                    // Rank decisions relative to what the rows could do without the boundary rows: after
+                    // the elimination below, a direction the boundary rows already fix leaves only
+                    // rounding noise in T, which must read as "no freedom", not as a tiny pivot.
+                    const double scale = T.diagonal().cwiseAbs().maxCoeff();
+                    T.diagonal() += eps;
+                    Eigen::VectorXd tr = r_m;
+                    Eigen::MatrixXd X;  // S_bb^-1 S_bm
+                    if (rb > 0) {
+                        const Eigen::MatrixXd Sbm = *GbAinv * Gm.leftCols(Q).transpose();
+                        X = Sbb->solve(Sbm);
+                        T -= Sbm.transpose() * X;
+                        tr -= X.transpose() * r_bb;
+                    }
+                    // The decomposition's threshold is relative to its own largest pivot (~ the largest
+                    // column norm of T); set it so that pivots below 1e-10 * scale count as zero (and never
+                    // below 1e-10 of the largest pivot, as before).
+                    const double tmax = T.colwise().norm().maxCoeff();
+                    Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod;
+                    cod.setThreshold(tmax > 1e-10 * scale && tmax > 0 ? std::max(1e-10, 1e-10 * scale / tmax) : 1.0);
+                    cod.compute(T);
+                    mu_m = cod.solve(tr);
+                    rank = static_cast<int>(cod.rank());
+                    if (rb > 0) u.head(Q) -= GbAinv->transpose() * (Sbb->solve(r_bb) - X * mu_m);
+                    u -= AGm * mu_m;
+                } else if (rb > 0) {
+                    u.head(Q) -= GbAinv->transpose() * Sbb->solve(r_bb);
+                }
+                // True misses at the q this pass reaches: position rows from the reconstructed node
+                // (the backends' maths), orientation rows from the rows, boundary rows from G q.
                 const Eigen::VectorXd qn = q_of(u);
-                const Eigen::VectorXd lin = cf.hq * (Gm * u - rhs_m);
                 double r2 = 0;
                 omiss.clear();
                 for (int i = 0; i < nm; ++i) {
@@ -304,45 +352,53 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
                         if (b.floating) miss += cf.hq * (Gm.block(3 * i, Q, 3, 6) * u.tail<6>());
                         e2 = miss.squaredNorm();
                     } else {
-                        e2 = lin.segment<3>(3 * i).squaredNorm();
+                        Eigen::Vector3d miss = Gm_raw.block(3 * i, 0, 3, Q) * qn - dm.segment<3>(3 * i);
+                        if (b.floating) miss += cf.hq * (Gm_raw.block(3 * i, Q, 3, 6) * u.tail<6>());
+                        e2 = miss.squaredNorm();
                         omiss.push_back(e2);
                     }
                     r2 += e2;
                 }
                 res = std::sqrt(r2);
+                res_b = rb > 0 ? (m.boundary_G * qn).norm() : 0.0;
             };
             const int max_it = nonlinear ? std::max(1, b.desc.max_constraint_iterations) : 1;
             const double tol = b.desc.constraint_tolerance * (m.bbox_diagonal > 0 ? m.bbox_diagonal : 1.0);
             // First linearisation point: the state this step reaches if the velocity stays v0 (for
-            // smooth motion the first pass then misses only by O(h^2 |dv| |dw|), one pass).
+            // smooth motion the first pass then misses only by O(h^2 |dv| |dw|), one pass). Linear
+            // rows do not depend on it: there the start of the step is used.
+            Eigen::VectorXd u_lin = nonlinear ? Eigen::VectorXd(b.v) : Eigen::VectorXd(-cf.theta0 * b.v);
             Eigen::VectorXd q_lin = nonlinear ? q_of(b.v) : b.q, u = u_free, best_u;
             double best = std::numeric_limits<double>::infinity(), prev = best;
             int best_rank = 0;
             for (int it = 0; it < max_it; ++it) {
                 int rank = 0;
-                double res = 0;
+                double res = 0, res_b = 0;
                 const Eigen::VectorXd base = u;
-                pass(q_lin, base, it > 0, u, rank, res);
+                pass(u_lin, q_lin, base, it > 0, u, rank, res, res_b);
                 ++iterations;
-                if (best_u.size() == 0 || res < best || (std::isnan(best) && !std::isnan(res))) {  // keep the best pass
-                    best = res;
+                const double tot = std::hypot(res, res_b);
+                if (best_u.size() == 0 || tot < best || (std::isnan(best) && !std::isnan(tot))) {  // keep the best pass
+                    best = tot;
                     best_u = u;
                     best_rank = rank;
                     orient_miss2 = omiss;
+                    residual = res;
+                    boundary_residual = res_b;
                 }
                 // Stop when met, when no longer converging (conflicting rows: least squares), or at the cap.
-                if (!(res > tol) || !(res < 0.5 * prev)) break;
-                prev = res;
+                if (!(tot > tol) || !(tot < 0.5 * prev)) break;
+                prev = tot;
+                u_lin = u.head(Q);
                 q_lin = q_of(u);
             }
             u1 = best_u;
-            residual = best;
             free -= std::min(hard_rows, best_rank);
         }
         v1 = u1.head(Q);
         if (b.floating) V1 = u1.segment<3>(Q), W1 = u1.tail<3>();
     }
-    const Eigen::VectorXd q1 = b.q + cf.hq * (cf.theta0 * b.v + v1);
+    const Eigen::VectorXd q1 = q_of(v1);
     if (!q1.allFinite() || !v1.allFinite() || !V1.allFinite() || !W1.allFinite())
         return Status::error("step: the solve produced non-finite values; state left unchanged");
     if (b.floating) {
@@ -398,6 +454,7 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
         }
     }
     b.last_residual = residual;
+    b.last_boundary_residual = exact ? boundary_residual : (rb > 0 ? (m.boundary_G * q1).norm() : 0.0);
     b.last_iterations = iterations;
     b.last_free_dofs = std::max(0, free);
     b.last_active = static_cast<int>(manips.size());

@@ -113,6 +113,9 @@ Result<BodyId> World::create_body(ModelPtr model, const BodyDesc& desc) {
     if (!desc.linear_velocity.allFinite() || !desc.angular_velocity.allFinite())
         return Result<BodyId>::failure("create_body: non-finite initial velocity");
     b.floating = b.model->floating;
+    auto rigid = rt::build_rigid_maps(*b.model);
+    if (!rigid) return Result<BodyId>::failure("create_body: " + rigid.status().message());
+    b.rigid = std::move(*rigid);
     if (b.floating) rt::init_frame(b, desc.linear_velocity, desc.angular_velocity);
     uint32_t slot;
     if (!impl_->free_bodies.empty()) {
@@ -478,6 +481,7 @@ Result<BodyStats> World::stats(BodyId id) const {
     s.large_twist = s.max_modal_rotation > kLargeTwist;
     s.constraint_residual = b->last_residual;
     s.constraint_iterations = b->last_iterations;
+    s.boundary_residual = b->last_boundary_residual;
     s.active_constraints = static_cast<int>(b->constraints.size());
     s.free_dofs = b->last_free_dofs ? b->last_free_dofs : m.free_dofs();
     return s;

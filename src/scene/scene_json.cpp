@@ -172,7 +172,9 @@ std::vector<RegionDesc> parse_regions(const Value& v, const std::map<std::string
 }
 
 SimulationDesc parse_simulation(const Value& v) {
-    const Obj o(v, {"dt", "integrator", "damping", "gravity", "warping", "contact_samples"}, "simulation settings");
+    const Obj o(v, {"dt", "integrator", "damping", "gravity", "warping", "rigid_kinematics",
+                    "contact_samples"},
+                "simulation settings");
     SimulationDesc s;
     if (const auto dt = o.get("dt")) s.dt = positive(*dt);
     if (const auto i = o.get("integrator"))
@@ -188,6 +190,8 @@ SimulationDesc parse_simulation(const Value& v) {
     if (const auto c = o.get("contact_samples"))
         s.contact_samples = choice(*c, {"tet_boundary", "render_surface"}) == 0 ? ContactSamples::TetBoundary
                                                                                  : ContactSamples::RenderSurface;
+    if (const auto r = o.get("rigid_kinematics"))
+        s.rigid_kinematics = choice(*r, {"exact", "warped"}) == 0 ? RigidKinematics::Exact : RigidKinematics::Warped;
     return s;
 }
 

@@ -72,6 +72,7 @@ Status ViewerSim::create_body(const std::optional<FrameState>& keep) {
     bd.alpha = sim.alpha;
     bd.beta = sim.beta;
     bd.warping = warping_;
+    bd.rigid_kinematics = scene_.simulation.rigid_kinematics;
     if (keep && keep->floating && m.floating) {
         const Eigen::Matrix3d R = keep->orientation.toRotationMatrix();
         bd.transform.linear() = R;
