@@ -194,10 +194,10 @@ struct TipRun {
     double step_ms = 0;
 };
 
-constexpr double kDt = 0.01, kTurn = M_PI, kTurnTime = 1.0;
+constexpr double kDt = 0.01, kTurnTime = 1.0;
 constexpr int kSteps = 200, kEvery = 10;
 
-TipRun run_reduced(const hm::ModelPtr& model, RigidKinematics kin, double alpha) {
+TipRun run_reduced(const hm::ModelPtr& model, RigidKinematics kin, double alpha, double kTurn) {
     hm::World world;
     hm::BodyDesc bd;
     bd.rigid_kinematics = kin;
@@ -227,9 +227,17 @@ TipRun run_reduced(const hm::ModelPtr& model, RigidKinematics kin, double alpha)
     return out;
 }
 
-}  // namespace
 
-TEST_CASE("rigid kinematics: a sagging bar's rigid tip turned by pi hangs where the full-space reference puts it") {
+
+struct TipCase {
+    std::vector<Eigen::Vector3d> ref, exact, warped;
+    TipRun ex, wa;
+    Eigen::Vector3d rest;
+    double diag = 0;
+};
+
+// The case run three ways with the tip turned by `kTurn` [rad] over the first second.
+TipCase run_tip_case(double kTurn) {
     // The case of the issue: soft clamped bar, heavy rigid tip, gravity, the tip turned by pi
     // about the bar's axis (x) over 1 s by an orientation-only constraint (free to translate).
     const double E = std::getenv("HM_RK_E") ? std::atof(std::getenv("HM_RK_E")) : 1e6, alpha = 2.0;
@@ -272,10 +280,30 @@ TEST_CASE("rigid kinematics: a sagging bar's rigid tip turned by pi hangs where 
         ref->set_state(x, v);
         if (s % kEvery == 0) ref_tip.push_back(mean_of(ref->node_positions(), tip_nodes));
     }
-    const TipRun exact = run_reduced(model, RigidKinematics::Exact, alpha);
-    const TipRun warped = run_reduced(model, RigidKinematics::Warped, alpha);
-    const Eigen::Vector3d rest = mean_of(model->rest_positions, tip_nodes);
-    const double diag = model->bbox_diagonal;
+    TipCase out;
+    out.ex = run_reduced(model, RigidKinematics::Exact, alpha, kTurn);
+    out.wa = run_reduced(model, RigidKinematics::Warped, alpha, kTurn);
+    out.ref = ref_tip, out.exact = out.ex.tip, out.warped = out.wa.tip;
+    out.rest = mean_of(model->rest_positions, tip_nodes);
+    out.diag = model->bbox_diagonal;
+    return out;
+}
+
+double rms_error(const std::vector<Eigen::Vector3d>& a, const std::vector<Eigen::Vector3d>& r, double diag) {
+    double s = 0;
+    for (size_t i = 0; i < a.size(); ++i) s += (a[i] - r[i]).squaredNorm();
+    return std::sqrt(s / static_cast<double>(a.size())) / diag;
+}
+
+}  // namespace
+
+TEST_CASE("rigid kinematics: a sagging bar's rigid tip turned by pi hangs where the full-space reference puts it") {
+    const TipCase tc = run_tip_case(M_PI);
+    const TipRun& exact = tc.ex;
+    const TipRun& warped = tc.wa;
+    const std::vector<Eigen::Vector3d>& ref_tip = tc.ref;
+    const Eigen::Vector3d rest = tc.rest;
+    const double diag = tc.diag;
     double ref_max_sag = 0, ref_max_side = 0, side_exact = 0, side_warped = 0, rms_exact = 0, rms_warped = 0;
     double exact_rise = -1e9, warped_rise = -1e9;
     bool sagged = false;
@@ -312,6 +340,16 @@ TEST_CASE("rigid kinematics: a sagging bar's rigid tip turned by pi hangs where 
     CHECK(exact.max_distortion < 1e-12);
     CHECK(warped.max_distortion < 1e-12);
     CHECK(exact.max_boundary_residual < 1e-5 * diag);
+
+    // The split: the same case without the turn is what the warped flesh alone gets wrong under
+    // this sag; there both forms coincide (the part does not turn: W(0) = I).
+    const TipCase still = run_tip_case(0.0);
+    double same = 0;
+    for (size_t i = 0; i < still.exact.size(); ++i) same = std::max(same, (still.exact[i] - still.warped[i]).norm());
+    MESSAGE("tip rms error vs reference (% of diag): turned by pi: exact " << 100 * rms_error(tc.exact, tc.ref, diag)
+            << ", warped " << 100 * rms_error(tc.warped, tc.ref, diag) << "; not turned (flesh alone): exact "
+            << 100 * rms_error(still.exact, still.ref, diag) << ", warped " << 100 * rms_error(still.warped, still.ref, diag));
+    CHECK(same < 1e-9 * diag);
 }
 
 TEST_CASE("rigid kinematics: a rigid part turned past 2 pi stays rigid, and turned back returns the body to rest") {
