@@ -540,6 +540,17 @@ TEST_CASE("colliders: swept query of every shape agrees with dense sampling alon
                 ++misses;
             }
         }
+        // leaving from the surface is no entry; coming back along the normal enters at phi = 0
+        for (int i = 0; i < 50; ++i) {
+            const Vector3d x = uniform3(g, -1.5, 1.5);
+            const ContactQuery q = c.query(x);
+            if (q.phi < 0.05) continue;
+            const hm::SweepQuery out = c.sweep(q.point, q.point + 0.3 * q.normal);
+            CHECK_MESSAGE(!out.crosses, name << ": leaving from " << q.point.transpose());
+            const hm::SweepQuery back = c.sweep(q.point + 0.01 * q.normal, q.point - 0.05 * q.normal);
+            CHECK_MESSAGE(back.crosses, name << ": entering at " << q.point.transpose());
+            CHECK(back.toi * 0.06 == doctest::Approx(0.01).epsilon(1e-6));
+        }
         MESSAGE(name << ": " << crossings << " crossings, " << misses << " misses");
         CHECK(crossings > 10);
         CHECK(misses > 10);

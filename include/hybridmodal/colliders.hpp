@@ -97,7 +97,8 @@ public:
     [[nodiscard]] MeshClosest closest_brute_force(const Eigen::Vector3d& x) const;  ///< every triangle
     /// phi [m], outward unit normal and closest point, mesh coordinates.
     [[nodiscard]] ContactQuery signed_distance(const Eigen::Vector3d& x) const;
-    /// Smallest fraction t in [0, 1] at which segment x0 -> x1 hits a triangle, if any.
+    /// Smallest fraction t in [0, 1] at which segment x0 -> x1 enters through a triangle
+    /// (crosses it against its normal, i.e. from outside to inside), if any.
     [[nodiscard]] std::optional<double> first_hit(const Eigen::Vector3d& x0, const Eigen::Vector3d& x1) const;
 
     [[nodiscard]] bool closed() const;

@@ -94,7 +94,8 @@ std::optional<double> TriangleBvh::first_hit(const Eigen::Vector3d& p0, const Ei
         if (n.count > 0) {
             for (int32_t i = n.first; i < n.first + n.count; ++i) {
                 const auto& tri = (*tris_)[order_[i]];
-                const auto t = segment_triangle(p0, d, (*verts_)[tri[0]], (*verts_)[tri[1]], (*verts_)[tri[2]]);
+                const auto t =
+                    segment_triangle(p0, d, (*verts_)[tri[0]], (*verts_)[tri[1]], (*verts_)[tri[2]], true);
                 if (t && (!best || *t < *best)) best = t;
             }
             continue;

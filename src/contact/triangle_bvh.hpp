@@ -1,7 +1,8 @@
 // hybridmodal — axis-aligned bounding-box tree over triangles (internal; src/contact/).
 // Built by median split of the triangle centroids along the longest box axis, at most
 // kLeafSize triangles per leaf. Queries: closest point (branch and bound, nearer child
-// first) and first segment hit. Lengths in metres.
+// first) and the first segment hit that enters through a triangle's front (outer) side.
+// Lengths in metres.
 #pragma once
 #include <array>
 #include <cstdint>

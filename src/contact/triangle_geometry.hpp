@@ -54,15 +54,18 @@ inline TriClosest closest_on_triangle(const Eigen::Vector3d& p, const Eigen::Vec
 
 /// Fraction t in [0, 1] at which segment p0 -> p0 + d hits triangle abc (Moeller-Trumbore,
 /// edges and corners count as hits), or nothing (also when parallel to the triangle).
+/// With `entering_only`, only a hit against the triangle's normal (counter-clockwise side,
+/// d . n < 0) counts.
 inline std::optional<double> segment_triangle(const Eigen::Vector3d& p0, const Eigen::Vector3d& d,
                                               const Eigen::Vector3d& a, const Eigen::Vector3d& b,
-                                              const Eigen::Vector3d& c) {
+                                              const Eigen::Vector3d& c, bool entering_only = false) {
     constexpr double kBary = 1e-12;  // barycentric slack so that shared edges are not missed
     const Eigen::Vector3d e1 = b - a, e2 = c - a;
     const Eigen::Vector3d h = d.cross(e2);
     const double det = e1.dot(h);
     const double scale = e1.norm() * e2.norm() * d.norm();
     if (!(std::abs(det) > 1e-14 * scale)) return std::nullopt;
+    if (entering_only && det < 0) return std::nullopt;  // det = -d . (e1 x e2)
     const double inv = 1.0 / det;
     const Eigen::Vector3d s = p0 - a;
     const double u = inv * s.dot(h);
