@@ -15,13 +15,6 @@ namespace {
 
 using hmtest::share;
 
-// A fresh seed, printed so that a failure can be replayed.
-uint64_t fresh_seed(const char* what) {
-    std::random_device rd;
-    const uint64_t seed = (uint64_t(rd()) << 32) ^ rd();
-    MESSAGE(std::string(what) << ": seed " << seed);
-    return seed;
-}
 
 Eigen::Vector3d random_axis(std::mt19937_64& g) {
     std::normal_distribution<double> n(0, 1);
@@ -57,7 +50,7 @@ ModelPtr anchored_bar(int modes) {
 }  // namespace
 
 TEST_CASE("warping: dW/dw matches central differences of W(w) uL on both sides of the series switch") {
-    std::mt19937_64 g(fresh_seed("dW/dw"));
+    auto g = hmtest::rng("dW/dw");
     std::normal_distribution<double> n(0, 1);
     const double ts = warp::series_switch<double>();
     double worst = 0;
@@ -130,7 +123,7 @@ TEST_CASE("four hard drags turn the tip face of an anchored bar past 2 pi: finit
 }
 
 TEST_CASE("four hard drags carry a free box through a rigid turn past 2 pi about a random axis") {
-    std::mt19937_64 g(fresh_seed("free box turn"));
+    auto g = hmtest::rng("free box turn");
     const Eigen::Vector3d axis = random_axis(g);
     MESSAGE("axis " << axis.transpose());
     const auto mesh = hmtest::box_mesh(4, 2, 2, 0.6, 0.3, 0.2);
@@ -174,7 +167,7 @@ TEST_CASE("the reported residual is the reconstructed miss: a linearisation that
     // One linearise-and-solve pass (max_constraint_iterations = 1) of a large turn in one step:
     // the linearised rows are met, the reconstructed nodes are not, and the body reports the
     // reconstructed miss. With the default passes the same step meets the targets.
-    std::mt19937_64 g(fresh_seed("stale residual"));
+    auto g = hmtest::rng("stale residual");
     std::uniform_real_distribution<double> U(0.6, 1.0);
     const Eigen::Vector3d axis = random_axis(g);
     const double angle = U(g);

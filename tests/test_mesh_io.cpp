@@ -12,6 +12,7 @@
 #include <string_view>
 
 #include "hybridmodal/mesh.hpp"
+#include "test_util.hpp"
 
 namespace fs = std::filesystem;
 using hm::Result;
@@ -27,9 +28,7 @@ std::string fixture(const std::string& name) { return std::string(HM_TEST_DATA) 
 struct TempDir {
     fs::path dir;
     TempDir() {
-        std::random_device rd;
-        dir = fs::temp_directory_path() / ("hm_mesh_io_" + std::to_string(rd()) + std::to_string(rd()));
-        fs::create_directories(dir);
+        dir = hmtest::unique_temp_dir("hm_mesh_io_");
     }
     ~TempDir() {
         std::error_code ec;

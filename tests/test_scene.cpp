@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "hybridmodal/scene.hpp"
+#include "test_util.hpp"
 
 using hm::SceneDesc;
 using nlohmann::json;
@@ -137,10 +138,7 @@ void check_invariants(const SceneDesc& s) {
 }
 
 std::string temp_dir() {
-    const fs::path d =
-        fs::temp_directory_path() / ("hm_test_scene_" + std::to_string(std::random_device{}()));
-    fs::create_directories(d);
-    return d.string();
+    return hmtest::unique_temp_dir("hm_test_scene_").string();
 }
 
 }  // namespace
@@ -744,7 +742,7 @@ void collect(const json& j, const json::json_pointer& at, std::vector<json::json
 }  // namespace
 
 TEST_CASE("scene: randomized mutations never crash and give one-line messages") {
-    std::mt19937 rng(12345);
+    auto rng = hmtest::rng("scene mutations");
     const json base = full();
     const std::vector<json> replacements = {nullptr,
                                             true,

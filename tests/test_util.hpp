@@ -1,7 +1,14 @@
 // Shared helpers for the tests: small structured meshes, scenes, random numbers.
 #pragma once
+#include <atomic>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
 #include <random>
 #include <stdexcept>
+#include <filesystem>
+#include <string>
+#include <unistd.h>
 
 #include "hybridmodal/hybridmodal.hpp"
 
@@ -49,10 +56,49 @@ inline hm::SceneDesc hybrid_bar_scene(int modes, int cap, double x_rigid = 0.75,
     return s;
 }
 
-inline std::mt19937_64 rng() {
-    static std::random_device rd;
-    const uint64_t seed = (uint64_t(rd()) << 32) ^ rd();
-    return std::mt19937_64(seed);
+/// The seed of every test's random numbers: $HM_TEST_SEED (a decimal number; "random" draws
+/// a fresh one from std::random_device), else a fixed default, so that runs are
+/// reproducible. Printed once to stderr, with how to replay it.
+inline uint64_t test_seed() {
+    static const uint64_t seed = [] {
+        uint64_t s = 20261216;
+        const char* e = std::getenv("HM_TEST_SEED");
+        if (e && *e) {
+            if (std::string(e) == "random") {
+                std::random_device rd;
+                s = (uint64_t(rd()) << 32) ^ rd();
+            } else {
+                char* end = nullptr;
+                s = std::strtoull(e, &end, 10);
+                if (end == e || *end) throw std::invalid_argument("HM_TEST_SEED: not a number: " + std::string(e));
+            }
+        }
+        std::fprintf(stderr, "[hm tests] random seed %llu (HM_TEST_SEED=%llu replays it)\n",
+                     static_cast<unsigned long long>(s), static_cast<unsigned long long>(s));
+        return s;
+    }();
+    return seed;
+}
+
+/// A generator seeded with test_seed() and `what` (a name per use, so that each use has
+/// its own stream, independent of which tests ran before it).
+inline std::mt19937_64 rng(const char* what = "") {
+    uint64_t h = 1469598103934665603ull;  // FNV-1a of `what`
+    for (const char* c = what; *c; ++c) h = (h ^ static_cast<unsigned char>(*c)) * 1099511628211ull;
+    std::seed_seq seq{static_cast<uint32_t>(test_seed()), static_cast<uint32_t>(test_seed() >> 32),
+                      static_cast<uint32_t>(h), static_cast<uint32_t>(h >> 32)};
+    return std::mt19937_64(seq);
+}
+
+/// A new, empty directory under the system temp dir, unique to this process and call
+/// (named by the pid and a counter: no randomness to replay).
+inline std::filesystem::path unique_temp_dir(const std::string& prefix) {
+    static std::atomic<int> counter{0};
+    const auto d = std::filesystem::temp_directory_path() /
+                   (prefix + std::to_string(static_cast<long>(::getpid())) + "_" + std::to_string(counter++));
+    std::filesystem::remove_all(d);
+    std::filesystem::create_directories(d);
+    return d;
 }
 
 inline std::string path_in(const char* dir, const std::string& f) { return std::string(dir) + "/" + f; }

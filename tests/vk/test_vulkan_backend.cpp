@@ -2,9 +2,9 @@
 // device the machine has (Mesa lavapipe without a GPU), validation layers on.
 //
 // Synthetic hybrid models (a grid of Kuhn tets, a deformable and a rigid region
-// with interface nodes, a UV sphere embedded with barycentric weights) and FRESH
-// random q every run (std::random_device; the seed is printed; HM_TEST_SEED=<n>
-// reproduces a run). Rotations near 0, around the series switch t = 0.5, near pi
+// with interface nodes, a UV sphere embedded with barycentric weights) and random q
+// (hmtest::test_seed(): a fixed default, printed; HM_TEST_SEED=<n> replays a run,
+// HM_TEST_SEED=random draws a fresh one). Rotations near 0, around the series switch t = 0.5, near pi
 // and past 2 pi; tet nodes and render vertices (both embedding paths), normals,
 // 1 and 17 bodies with different transforms; an adopted engine device, and
 // backends sharing one device. Every test ends with zero validation errors and
@@ -33,6 +33,7 @@
 #include "hybridmodal/model.hpp"
 #include "hybridmodal/vulkan_backend.hpp"
 #include "hybridmodal/warping.hpp"
+#include "test_util.hpp"
 
 namespace {
 
@@ -58,21 +59,10 @@ void set_env(const char* name, const char* value) {
 #endif
 }
 
-uint64_t test_seed() {
-    static const uint64_t seed = [] {
-        if (const char* s = std::getenv("HM_TEST_SEED")) return static_cast<uint64_t>(std::strtoull(s, nullptr, 10));
-        std::random_device rd;
-        return (static_cast<uint64_t>(rd()) << 32) ^ rd();
-    }();
-    return seed;
-}
+uint64_t test_seed() { return hmtest::test_seed(); }
 
 std::mt19937_64& rng() {
-    static std::mt19937_64 g = [] {
-        std::printf("[vulkan tests] seed %llu (HM_TEST_SEED=%llu reproduces)\n",
-                    static_cast<unsigned long long>(test_seed()), static_cast<unsigned long long>(test_seed()));
-        return std::mt19937_64(test_seed());
-    }();
+    static std::mt19937_64 g = hmtest::rng("vulkan backend");
     return g;
 }
 
