@@ -246,12 +246,19 @@ int main(int argc, char** argv) {
                 double step_s = 0;
                 for (int s = 0; s < steps; ++s) {
                     const auto ts = Clock::now();
-                    for (int i : S.tip_nodes) world.add_node_force(*body, i, per_tip);
+                    for (int i : S.tip_nodes)
+                        if (auto st = world.add_node_force(*body, i, per_tip); !st) {
+                            std::fprintf(stderr, "%s\n", st.message().c_str());
+                            return 1;
+                        }
                     if (auto st = world.step(dt); !st) {
                         std::fprintf(stderr, "%s\n", st.message().c_str());
                         return 1;
                     }
-                    world.node_positions(*body, x);
+                    if (auto st = world.node_positions(*body, x); !st) {
+                        std::fprintf(stderr, "%s\n", st.message().c_str());
+                        return 1;
+                    }
                     step_s += seconds(ts);
                     traj.push_back(x);
                 }

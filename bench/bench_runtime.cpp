@@ -197,7 +197,10 @@ bool run_single(const hm::ModelPtr& model, int warmup_frames, int frames, double
         }
         const auto t1 = Clock::now();
         // Tet nodes through the CPU backend (the world's backend).
-        world.get_state(*id, q, v);
+        if (auto s = world.get_state(*id, q, v); !s) {
+            std::cerr << "bench_runtime: get_state: " << s.message() << "\n";
+            return false;
+        }
         nb.q = q.data();
         if (auto s = world.backend().reconstruct(nb, &nodes_out); !s) {
             std::cerr << "bench_runtime: reconstruct: " << s.message() << "\n";

@@ -44,19 +44,23 @@ public:
         return true;
     }
     void despawn(engine::Registry& reg, engine::Entity e) {
-        world_.destroy_body(hm::BodyId::from_u64(reg.bodies[e].body));
+        if (auto st = world_.destroy_body(hm::BodyId::from_u64(reg.bodies[e].body)); !st)
+            std::fprintf(stderr, "despawn: %s\n", st.message().c_str());
         reg.bodies.erase(e);
         reg.transforms.erase(e);
     }
-    void update(engine::Registry& reg, double dt) {
-        world_.step(dt);  // all bodies, in parallel
+    // Every call can fail (a bad dt, a lost GPU backend): the engine decides what to do.
+    hm::Status update(engine::Registry& reg, double dt) {
+        if (auto st = world_.step(dt); !st) return st;  // all bodies, in parallel
         for (auto& [e, sb] : reg.bodies) {
             const auto id = hm::BodyId::from_u64(sb.body);
             if (auto f = world_.frame(id)) reg.transforms[e] = {f->position, f->orientation};
             hm::HostVertices hv;
-            world_.render_vertices(id, hv);  // CPU backend here; a Vulkan backend keeps them on the GPU
+            // CPU backend here; a Vulkan backend keeps them on the GPU
+            if (auto st = world_.render_vertices(id, hv); !st) return st;
             sb.vertices = std::move(hv.positions);
         }
+        return hm::Status::ok();
     }
     hm::World& world() { return world_; }
 
@@ -90,7 +94,10 @@ int main(int argc, char** argv) {
     for (int frame = 0; frame < 120; ++frame) {
         if (frame % 10 == 0) physics.spawn(reg, reg.next++, Eigen::Vector3d(frame * 0.1, 2, 0), Eigen::Vector3d(0, 3, 1));
         if (frame % 25 == 24 && !reg.bodies.empty()) physics.despawn(reg, reg.bodies.begin()->first);
-        physics.update(reg, 1.0 / 60);
+        if (auto st = physics.update(reg, 1.0 / 60); !st) {
+            std::fprintf(stderr, "ecs_sample: frame %d: %s\n", frame, st.message().c_str());
+            return 1;
+        }
     }
     std::printf("ecs_sample: %zu live bodies sharing one model (use_count %ld), %zu floats per body\n",
                 reg.bodies.size(), model.use_count(), reg.bodies.empty() ? 0 : reg.bodies.begin()->second.vertices.size());

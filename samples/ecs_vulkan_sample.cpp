@@ -119,7 +119,8 @@ int main(int argc, char** argv) {
             .is_ok();
     };
     auto despawn = [&](engine::Entity e) {
-        world.destroy_body(hm::BodyId::from_u64(reg.bodies[e].body));
+        if (auto st = world.destroy_body(hm::BodyId::from_u64(reg.bodies[e].body)); !st)
+            std::fprintf(stderr, "despawn: %s\n", st.message().c_str());
         rend.remove_mesh(reg.meshes[e].slot);
         reg.bodies.erase(e);
         reg.transforms.erase(e);

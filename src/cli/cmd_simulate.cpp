@@ -1,5 +1,9 @@
 // `hybridmodal simulate SCENE.json`: bake (or load) the model, run the scene's
 // actions for N frames, print one JSON object with timings and quality figures.
+// The world holds the scene's colliders and one body per instance (instance order;
+// without "instances" the single body of "initial"); the actions drive body 0, and the
+// top-level figures and each --out frame's "positions" are body 0's, as before. Every
+// body (0 included) is in the per-run "bodies" summary and in each frame's "bodies".
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
@@ -26,13 +30,17 @@ struct SimArgs {
     bool no_warp = false;
 };
 
-void write_obj(const std::string& path, const HostVertices& hv, const Model& m) {
+// Returns false when the file could not be written.
+bool write_obj(const std::string& path, const HostVertices& hv, const Model& m) {
     std::ofstream f(path);
+    if (!f) return false;
     for (int v = 0; v < hv.vertices; ++v)
         f << "v " << hv.positions[3 * v] << " " << hv.positions[3 * v + 1] << " " << hv.positions[3 * v + 2] << "\n";
     for (int v = 0; v < hv.vertices && !hv.normals.empty(); ++v)
         f << "vn " << hv.normals[3 * v] << " " << hv.normals[3 * v + 1] << " " << hv.normals[3 * v + 2] << "\n";
     for (const auto& t : m.render.triangles) f << "f " << t[0] + 1 << "//" << t[0] + 1 << " " << t[1] + 1 << "//" << t[1] + 1 << " " << t[2] + 1 << "//" << t[2] + 1 << "\n";
+    f.flush();
+    return static_cast<bool>(f);
 }
 
 int run_simulate(const SimArgs& a) {
@@ -87,14 +95,19 @@ int run_simulate(const SimArgs& a) {
         std::cerr << "hybridmodal simulate: --backend must be cpu or vulkan\n";
         return 1;
     }
-    std::string velocity_warning;
-    const BodyDesc bd = scene_body_desc(scene, sim, m, &velocity_warning);
-    if (!velocity_warning.empty()) std::cerr << "hybridmodal simulate: warning: " << velocity_warning << "\n";
-    auto body = world.create_body(shared, bd);
-    if (!body) {
-        std::cerr << "hybridmodal simulate: " << body.message() << "\n";
+    if (auto cs = add_scene_colliders(world, scene); !cs) {
+        std::cerr << "hybridmodal simulate: " << cs.message() << "\n";
         return 1;
     }
+    auto bodies = create_scene_bodies(world, shared, scene, sim, [](const std::string& w) {
+        std::cerr << "hybridmodal simulate: warning: " << w << "\n";
+    });
+    if (!bodies) {
+        std::cerr << "hybridmodal simulate: " << bodies.message() << "\n";
+        return 1;
+    }
+    const std::vector<BodyId>& all = *bodies;
+    const BodyId* body = &all[0];  // the actions' body; the single-body figures are its
     // Resolve actions.
     SceneActions actions;
     if (auto st = actions.attach(world, *body, m, scene,
@@ -106,26 +119,44 @@ int run_simulate(const SimArgs& a) {
     if (!a.obj_dir.empty()) std::filesystem::create_directories(a.obj_dir);
     std::vector<double> step_ms, frame_ms;
     double max_dev = 0, max_distortion = 0, max_residual = 0, max_twist = 0;
+    std::vector<double> max_pen(all.size(), 0.0);  // deepest contact penetration per body over the run [m]
+    std::vector<int> max_contacts(all.size(), 0);  // most contact points of one step per body
     int warned_twist = 0;
     nlohmann::json traj;
     traj["nodes"] = m.rest_positions.size();
     traj["frames"] = nlohmann::json::array();
     std::vector<Eigen::Vector3d> pos;
     HostVertices hv;
-    auto record = [&](int frame, double t) {
-        world.node_positions(*body, pos);
+    auto frame_json = [](const FrameState& fr) {
+        return nlohmann::json{{"position", {fr.position.x(), fr.position.y(), fr.position.z()}},
+                              {"orientation_wxyz", {fr.orientation.w(), fr.orientation.x(), fr.orientation.y(), fr.orientation.z()}},
+                              {"velocity", {fr.velocity.x(), fr.velocity.y(), fr.velocity.z()}},
+                              {"angular_velocity", {fr.angular_velocity.x(), fr.angular_velocity.y(), fr.angular_velocity.z()}}};
+    };
+    auto positions_json = [](const std::vector<Eigen::Vector3d>& x) {
+        nlohmann::json P = nlohmann::json::array();
+        for (const auto& p : x) P.push_back({p.x(), p.y(), p.z()});
+        return P;
+    };
+    // Returns an error when the world cannot give a body's state (never expected).
+    auto record = [&](int frame, double t) -> Status {
         nlohmann::json f;
         f["frame"] = frame;
         f["t"] = t;
-        auto& P = f["positions"];
-        P = nlohmann::json::array();
-        for (const auto& p : pos) P.push_back({p.x(), p.y(), p.z()});
-        const auto fr = world.frame(*body);
-        f["frame"] = {{"position", {fr->position.x(), fr->position.y(), fr->position.z()}},
-                      {"orientation_wxyz", {fr->orientation.w(), fr->orientation.x(), fr->orientation.y(), fr->orientation.z()}},
-                      {"velocity", {fr->velocity.x(), fr->velocity.y(), fr->velocity.z()}},
-                      {"angular_velocity", {fr->angular_velocity.x(), fr->angular_velocity.y(), fr->angular_velocity.z()}}};
+        // Every body in instance order: world node positions [m] and floating frame.
+        auto& B = f["bodies"];
+        B = nlohmann::json::array();
+        for (const BodyId b : all) {
+            if (auto st = world.node_positions(b, pos); !st) return st;
+            const auto fr = world.frame(b);
+            if (!fr) return Status::error(fr.message());
+            B.push_back({{"positions", positions_json(pos)}, {"frame", frame_json(*fr)}});
+        }
+        // Body 0 as before: "positions" and its floating frame "body_frame" ("frame" is the frame number).
+        f["positions"] = B[0]["positions"];
+        f["body_frame"] = B[0]["frame"];
         traj["frames"].push_back(std::move(f));
+        return Status::ok();
     };
     for (int frame = 1; frame <= a.frames; ++frame) {
         const double t1 = frame * sim.dt;
@@ -136,23 +167,49 @@ int run_simulate(const SimArgs& a) {
             return 1;
         }
         const auto c1 = std::chrono::steady_clock::now();
-        world.render_vertices(*body, hv);
+        // A backend that fails here (e.g. a lost Vulkan device) would leave hv stale: --obj-dir
+        // would write the previous frame's vertices under this frame's name.
+        if (auto st = world.render_vertices(*body, hv); !st) {
+            std::cerr << "hybridmodal simulate: frame " << frame << ": render vertices: " << st.message() << "\n";
+            return 1;
+        }
         const auto c2 = std::chrono::steady_clock::now();
         step_ms.push_back(std::chrono::duration<double, std::milli>(c1 - c0).count());
         frame_ms.push_back(std::chrono::duration<double, std::milli>(c2 - c0).count());
-        auto s = world.stats(*body);
+        const auto s = world.stats(*body);
+        if (!s) {
+            std::cerr << "hybridmodal simulate: frame " << frame << ": " << s.message() << "\n";
+            return 1;
+        }
         max_dev = std::max(max_dev, s->boundary_deviation);
         max_distortion = std::max(max_distortion, s->rigid_distortion);
         max_residual = std::max(max_residual, s->constraint_residual);
         max_twist = std::max(max_twist, s->max_modal_rotation);
+        for (size_t i = 0; i < all.size(); ++i) {
+            const auto si = i == 0 ? s : world.stats(all[i]);
+            if (!si) {
+                std::cerr << "hybridmodal simulate: frame " << frame << ": body " << i << ": " << si.message() << "\n";
+                return 1;
+            }
+            max_pen[i] = std::max(max_pen[i], si->max_penetration);
+            max_contacts[i] = std::max(max_contacts[i], si->contacts);
+        }
         if (s->large_twist && !warned_twist++)
             std::cerr << "hybridmodal simulate: warning: frame " << frame << ": modal rotation " << s->max_modal_rotation
                       << " rad exceeds pi/2; modal warping is inaccurate for twists this large\n";
-        if (!a.out.empty() && ((a.every > 0 && frame % a.every == 0) || frame == a.frames)) record(frame, t1);
+        if (!a.out.empty() && ((a.every > 0 && frame % a.every == 0) || frame == a.frames))
+            if (auto st = record(frame, t1); !st) {
+                std::cerr << "hybridmodal simulate: frame " << frame << ": " << st.message() << "\n";
+                return 1;
+            }
         if (!a.obj_dir.empty()) {
             char name[64];
             std::snprintf(name, sizeof name, "frame_%05d.obj", frame);
-            write_obj((std::filesystem::path(a.obj_dir) / name).string(), hv, m);
+            const std::string path = (std::filesystem::path(a.obj_dir) / name).string();
+            if (!write_obj(path, hv, m)) {
+                std::cerr << "hybridmodal simulate: cannot write " << path << "\n";
+                return 1;
+            }
         }
     }
     auto summary = [](std::vector<double> v) {
@@ -164,6 +221,11 @@ int run_simulate(const SimArgs& a) {
         return nlohmann::json{{"mean", mean}, {"median", v[v.size() / 2]}, {"p99", p99}};
     };
     const auto st = world.stats(*body);
+    const auto fr = world.frame(*body);
+    if (!st || !fr) {
+        std::cerr << "hybridmodal simulate: " << (!st ? st.message() : fr.message()) << "\n";
+        return 1;
+    }
     nlohmann::json out;
     out["frames"] = a.frames;
     out["dt"] = sim.dt;
@@ -181,13 +243,36 @@ int run_simulate(const SimArgs& a) {
                            {"total", st->kinetic_energy + st->elastic_energy + st->potential_energy}};
     out["free_dofs"] = st->free_dofs;
     out["max_modal_rotation"] = max_twist;
-    const auto fr = world.frame(*body);
+    // Contact of body 0: points of the last step, and the deepest penetration over the run [m].
+    out["contacts"] = st->contacts;
+    out["max_penetration"] = max_pen[0];
+    out["colliders"] = scene.colliders.size();
     out["frame"] = {{"floating", fr->floating},
                     {"position", {fr->position.x(), fr->position.y(), fr->position.z()}},
                     {"orientation_wxyz", {fr->orientation.w(), fr->orientation.x(), fr->orientation.y(), fr->orientation.z()}},
                     {"velocity", {fr->velocity.x(), fr->velocity.y(), fr->velocity.z()}},
                     {"angular_velocity", {fr->angular_velocity.x(), fr->angular_velocity.y(), fr->angular_velocity.z()}},
                     {"angular_momentum", {fr->angular_momentum.x(), fr->angular_momentum.y(), fr->angular_momentum.z()}}};
+    // Every body (instance order): final frame, contact points of the last step (and the most
+    // of one step), deepest penetration over the run [m], lowest node height y [m] at the end.
+    out["bodies"] = nlohmann::json::array();
+    for (size_t i = 0; i < all.size(); ++i) {
+        const auto si = world.stats(all[i]);
+        const auto fi = world.frame(all[i]);
+        if (!si || !fi || !world.node_positions(all[i], pos)) {
+            std::cerr << "hybridmodal simulate: body " << i << ": cannot read its final state\n";
+            return 1;
+        }
+        double lowest = pos.empty() ? 0.0 : pos[0].y();
+        for (const auto& p : pos) lowest = std::min(lowest, p.y());
+        nlohmann::json bj = frame_json(*fi);
+        bj["contacts"] = si->contacts;
+        bj["max_contacts"] = max_contacts[i];
+        bj["max_penetration"] = max_pen[i];
+        bj["lowest_y"] = lowest;
+        bj["kinetic_energy"] = si->kinetic_energy;
+        out["bodies"].push_back(std::move(bj));
+    }
     std::cout << out.dump(2) << "\n";
     if (!a.out.empty()) {
         std::ofstream f(a.out);

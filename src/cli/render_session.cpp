@@ -87,41 +87,51 @@ Result<std::unique_ptr<RenderSession>> RenderSession::create(const RenderSession
     auto t = render::OffscreenTarget::create(*s->ctx_, o.width, o.height, rd.color_format);
     if (!t) return t.status();
     s->target_ = std::move(t.value());
-    if (auto st = s->renderer_->set_mesh(0, m.render.triangles, render::render_vertex_tint(m), render::default_shading(m)); !st) return st;
+    // One mesh slot per body (instance order).
+    const std::vector<InitialState> instances = scene_instances(s->scene_);
+    for (size_t b = 0; b < instances.size(); ++b)
+        if (auto st = s->renderer_->set_mesh(static_cast<int>(b), m.render.triangles, render::render_vertex_tint(m),
+                                             render::default_shading(m));
+            !st)
+            return st;
 
-    // ---- world
-    std::string velocity_warning;
-    const BodyDesc bd = scene_body_desc(s->scene_, s->sim_, m, &velocity_warning);
-    auto make_world = [&](World& w, BodyId& body, SceneActions& actions) -> Status {
-        auto b = w.create_body(s->model_, bd);
-        if (!b) return b.status();
-        body = *b;
-        return actions.attach(w, body, m, s->scene_);
+    // ---- world: the scene's colliders, one body per instance, the actions on body 0
+    auto make_world = [&](World& w, std::vector<BodyId>& bodies, SceneActions& actions) -> Status {
+        if (auto cs = add_scene_colliders(w, s->scene_); !cs) return cs.status();
+        auto bs = create_scene_bodies(w, s->model_, s->scene_, s->sim_);
+        if (!bs) return bs.status();
+        bodies = std::move(bs.value());
+        return actions.attach(w, bodies[0], m, s->scene_);
     };
     WorldDesc wd;
     wd.gravity = s->sim_.gravity;
 
-    // ---- camera: rest bounds of the render mesh + what the nodes sweep (CPU pre-run)
-    Eigen::Vector3f lo = Eigen::Vector3f::Constant(1e30f), hi = Eigen::Vector3f::Constant(-1e30f);
-    for (const auto& p : m.render.rest) grow(lo, hi, bd.transform * p);
+    // ---- camera: rest bounds of the render mesh (every instance's placement) + what the
+    // nodes sweep (CPU pre-run)
+    Eigen::Vector3f rlo = Eigen::Vector3f::Constant(1e30f), rhi = Eigen::Vector3f::Constant(-1e30f);
+    for (const auto& in : instances) {
+        const BodyDesc bd = scene_body_desc(in, s->sim_, m, nullptr);
+        for (const auto& p : m.render.rest) grow(rlo, rhi, bd.transform * p);
+    }
+    Eigen::Vector3f lo = rlo, hi = rhi;
     if (o.planned_frames > 0) {
         World pre(wd);
-        BodyId pb;
+        std::vector<BodyId> pb;
         SceneActions pa;
         if (auto st = make_world(pre, pb, pa); !st) return st;
         std::vector<Eigen::Vector3d> x;
         for (int f = 1; f <= o.planned_frames; ++f) {
-            pa.apply(pre, pb, f, s->sim_.dt);
+            pa.apply(pre, pb[0], f, s->sim_.dt);
             if (!pre.step(s->sim_.dt)) break;  // the real run reports the failure
-            pre.node_positions(pb, x);
-            for (const auto& p : x) grow(lo, hi, p);
+            for (const BodyId b : pb) {
+                pre.node_positions(b, x);
+                for (const auto& p : x) grow(lo, hi, p);
+            }
         }
     }
     {
         // A run that blows up (or flies far away) must not shrink the body to a dot:
         // the swept bounds are clipped to the rest bounds grown by twice their size.
-        Eigen::Vector3f rlo = Eigen::Vector3f::Constant(1e30f), rhi = Eigen::Vector3f::Constant(-1e30f);
-        for (const auto& p : m.render.rest) grow(rlo, rhi, bd.transform * p);
         const Eigen::Vector3f pad = Eigen::Vector3f::Constant(2.f * (rhi - rlo).maxCoeff());
         lo = lo.cwiseMax(rlo - pad);
         hi = hi.cwiseMin(rhi + pad);
@@ -137,7 +147,9 @@ Result<std::unique_ptr<RenderSession>> RenderSession::create(const RenderSession
         s->vk_backend_ = vb->get();
         s->world_->set_backend(std::move(vb.value()));
     }
-    if (auto st = make_world(*s->world_, s->body_, s->actions_); !st) return st;
+    if (auto st = make_world(*s->world_, s->bodies_, s->actions_); !st) return st;
+    s->body_ = s->bodies_[0];
+    s->host_.resize(s->bodies_.size());
     if (auto st = s->reconstruct(); !st) return st;
     return s;
 }
@@ -147,7 +159,8 @@ Status RenderSession::reconstruct() {
     if (vk_backend_) {
         // Asynchronous: the output stays in the backend's buffers; wait for its fence so
         // that the reconstruction is timed on its own (the draw also waits on the timeline).
-        if (auto st = world_->reconstruct_model_batch(model_, ReconstructTarget::Render, nullptr); !st) return st;
+        if (auto st = world_->reconstruct_model_batch(model_, ReconstructTarget::Render, nullptr, &batch_order_); !st)
+            return st;
         auto ob = vk_backend_->output_buffers(*model_, ReconstructTarget::Render);
         if (!ob) return ob.status();
         VkFence fence = reinterpret_cast<VkFence>(ob->fence);
@@ -156,7 +169,8 @@ Status RenderSession::reconstruct() {
             !st)
             return st;
     } else {
-        if (auto st = world_->render_vertices(body_, host_); !st) return st;
+        for (size_t b = 0; b < bodies_.size(); ++b)
+            if (auto st = world_->render_vertices(bodies_[b], host_[b]); !st) return st;
     }
     recon_ms.push_back(ms_since(t0));
     return Status::ok();
@@ -172,9 +186,12 @@ Status RenderSession::advance() {
 }
 
 void RenderSession::update_shadow() {
-    world_->node_positions(body_, nodes_);
+    // One blob shadow under the bounds of all bodies.
     Eigen::Vector3f lo = Eigen::Vector3f::Constant(1e30f), hi = Eigen::Vector3f::Constant(-1e30f);
-    for (const auto& p : nodes_) grow(lo, hi, p);
+    for (const BodyId b : bodies_) {
+        if (!world_->node_positions(b, nodes_)) return;  // keep the last shadow bounds
+        for (const auto& p : nodes_) grow(lo, hi, p);
+    }
     if (!(lo.x() <= hi.x())) return;
     renderer_->style().shadow_from_bounds(lo, hi);
 }
@@ -188,10 +205,17 @@ Result<render::Image> RenderSession::draw() {
     if (vk_backend_) {
         auto ob = vk_backend_->output_buffers(*model_, ReconstructTarget::Render);
         if (!ob) return ob.status();
-        if (auto st = renderer_->set_vertices_device(0, reinterpret_cast<VkBuffer>(ob->positions),
-                                                     reinterpret_cast<VkBuffer>(ob->normals), 0);
-            !st)
-            return st;
+        // Slot b draws body b: its range of the batch output (batch order from the reconstruct).
+        for (size_t b = 0; b < bodies_.size(); ++b) {
+            const auto it = std::find(batch_order_.begin(), batch_order_.end(), bodies_[b]);
+            if (it == batch_order_.end())
+                return Status::error("render: body " + std::to_string(b) + " missing from the reconstruct batch");
+            const VkDeviceSize offset = VkDeviceSize(it - batch_order_.begin()) * VkDeviceSize(ob->vertices) * 12;
+            if (auto st = renderer_->set_vertices_device(static_cast<int>(b), reinterpret_cast<VkBuffer>(ob->positions),
+                                                         reinterpret_cast<VkBuffer>(ob->normals), offset);
+                !st)
+                return st;
+        }
         if (ob->timeline_semaphore) {
             wait.semaphore = reinterpret_cast<VkSemaphore>(ob->timeline_semaphore);
             wait.value = ob->timeline_value;
@@ -200,7 +224,9 @@ Result<render::Image> RenderSession::draw() {
             wait_ptr = &wait;
         }
     } else {
-        if (auto st = renderer_->set_vertices_host(0, host_.positions, host_.normals); !st) return st;
+        for (size_t b = 0; b < bodies_.size(); ++b)
+            if (auto st = renderer_->set_vertices_host(static_cast<int>(b), host_[b].positions, host_[b].normals); !st)
+                return st;
     }
     auto img = target_->render(*renderer_, camera_, wait_ptr);
     if (!img) return img.status();
