@@ -158,9 +158,18 @@ TEST_CASE("attachment modes: the basis holds the exact static shape of a bone mo
 TEST_CASE("attachment modes: a driven knee bends locally instead of exciting the whole body") {
     // bone2 rotated 0.05 rad about z relative to bone1 (held at 0) by orientation constraints,
     // no gravity, damped to rest. The relative rotation needs ~0.05 * 0.2 m of flesh motion at
-    // the knee; the far end may swing with bone2 (~0.05 * 0.4 m). Nothing should move more.
-    for (bool attach : {true, false}) {
-        auto model = std::make_shared<const hm::Model>(bake_knee(40, attach));
+    // the knee (x in [0.5, 0.7]); the far end swings with bone2 about the knee (~0.05 * 0.6 m at
+    // x = 1.2). Reference: the same drive with every flesh mode ("all": the full-space answer of
+    // the same boundary model); the error is the rest state's largest node distance to it.
+    struct Run {
+        std::vector<Eigen::Vector3d> x;
+        double maxd = 0, residual = 0;
+    };
+    auto run = [](const hm::SceneDesc& scene) {
+        const auto mesh = hmtest::box_mesh(24, 2, 2, 1.2, 0.1, 0.1);
+        auto baked = hm::bake(mesh, nullptr, scene);
+        REQUIRE_MESSAGE(baked.is_ok(), baked.message());
+        auto model = std::make_shared<const hm::Model>(std::move(baked.value()));
         hm::World w;
         hm::BodyDesc d;
         d.gravity = false;
@@ -170,19 +179,43 @@ TEST_CASE("attachment modes: a driven knee bends locally instead of exciting the
         REQUIRE(w.add_region_orientation_constraint(*body, 0, Eigen::Vector3d::Zero()).is_ok());
         REQUIRE(w.add_region_orientation_constraint(*body, 1, Eigen::Vector3d(0, 0, 0.05)).is_ok());
         for (int s = 0; s < 300; ++s) REQUIRE(w.step(0.01).is_ok());
-        std::vector<Eigen::Vector3d> x;
-        REQUIRE(w.node_positions(*body, x).is_ok());
-        double maxd = 0;
-        for (size_t i = 0; i < x.size(); ++i) maxd = std::max(maxd, (x[i] - model->rest_positions[i]).norm());
+        Run r;
+        REQUIRE(w.node_positions(*body, r.x).is_ok());
+        for (size_t i = 0; i < r.x.size(); ++i) r.maxd = std::max(r.maxd, (r.x[i] - model->rest_positions[i]).norm());
         const auto st = w.stats(*body);
         REQUIRE(st.is_ok());
-        MESSAGE(std::string(attach ? "with" : "without") << " attachment modes: max node displacement " << maxd << " m, residual "
-                                               << st->constraint_residual);
-        if (attach) {
-            CHECK(maxd < 0.05 * 1.2);
-            CHECK(st->constraint_residual < 1e-6);
-        }
-    }
+        r.residual = st->constraint_residual;
+        return r;
+    };
+    // 20 flesh modes: 12 of them are the rigid modes of the two flesh pieces between and beyond
+    // the bones, so the vibration modes alone have 8 elastic shapes. (At 40 modes they bend the
+    // knee about as well: 1.62 vs 1.73 mm from the full answer.) One constrained node per
+    // interface piece in all three (the default for these modes and four pieces:
+    // round(0.55 k / (6 p)) = 1), so that only the flesh basis differs.
+    auto scene = [](int modes, bool attach, bool all) {
+        auto s = knee_scene(modes, attach);
+        s.regions.back().all_modes = all;
+        s.max_constrained_nodes = 1;
+        return s;
+    };
+    const Run ref = run(scene(0, false, true)), on = run(scene(20, true, false)), off = run(scene(20, false, false));
+    auto error = [&](const Run& r) {
+        double e = 0;
+        for (size_t i = 0; i < r.x.size(); ++i) e = std::max(e, (r.x[i] - ref.x[i]).norm());
+        return e;
+    };
+    const double e_on = error(on), e_off = error(off);
+    MESSAGE("knee, max node displacement: full " << ref.maxd << " m, 20 modes with attachment modes " << on.maxd
+                                                << ", without " << off.maxd << "; max distance to the full answer: with "
+                                                << e_on << " m, without " << e_off << " m; residuals " << on.residual
+                                                << ", " << off.residual);
+    CHECK(ref.maxd < 0.05 * 0.7);  // the end swings about the knee (0.6 m lever plus the knee's bend), no more
+    CHECK(on.residual < 1e-6);
+    CHECK(on.maxd < 0.05 * 0.7);
+    // Measured: 1.93 mm with attachment modes, 12.1 mm without (6.3x), and without them the
+    // drive is not met (residual 0.035 rad): the vibration modes cannot bend the knee locally.
+    CHECK(e_on < 3e-3);
+    CHECK(e_off > 4 * e_on);
 }
 
 TEST_CASE("attachment modes: on by default, 6 per rigid neighbour; the scene key is checked") {

@@ -1,7 +1,9 @@
 // The hybridmodal tool, end to end: bake, info --json, simulate, error exits.
 #include <doctest/doctest.h>
 
+#include <Eigen/Core>
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -14,6 +16,95 @@
 namespace {
 using hmtest::run_tool;
 using hmtest::tmp_path;
+
+constexpr double kPi = 3.14159265358979323846;
+
+// scenes/bar_cantilever.json at one recorded frame: the anchored nodes are exactly at rest
+// and the free end has sagged as Euler-Bernoulli beam theory says, for the model's own
+// bending stiffness.
+//
+// The scene: a 1.0 x 0.2 x 0.2 m rubber bar (E 1e6 Pa, rho 1100 kg/m^3) along x, clamped
+// at x = -0.5, from rest at t = 0 under gravity (q = rho g A = 431.6 N/m) and 1 N down on
+// each of the 19 nodes with x >= 0.45 (P = 19 N), undamped, backward Euler, dt 0.01 s.
+// Euler-Bernoulli (docs/BEAM.md) gives a static tip deflection q L^4 / (8 EI) + P L^3 / (3 EI)
+// = 0.405 + 0.048 m and f1 = (1.8751^2 / 2 pi) sqrt(EI / (rho A L^4)) = 0.974 Hz. bar1 is a
+// coarse mesh (one tet across the section), and linear tets lock in bending (docs/BEAM.md:
+// too stiff): its first y-bending mode is 1.40 Hz, an effective EI 2.07x the beam's. So
+// the expected sag uses EI_eff = rho A L^4 omega_y^2 / 1.8751^4, with omega_y the model's
+// y-bending frequency, and the first beam mode only: it carries 101.3% of the static tip
+// deflection under a uniform load and 97.1% under an end load (tip of phi_1 = 2, its integral
+// 0.7830, its square's 1). A step load on that one mode, integrated with backward Euler at
+// the scene's dt, gives x(t) (x_static (1 - cos omega t), numerically damped) by the
+// recurrence below. The band (+-25%) covers what this leaves out: higher modes (a few % of
+// the static deflection, oscillating), the end load's nodes spread over x in [0.45, 0.5], and
+// modal warping at a sag of ~35% of the length (the end moves on an arc). Measured at
+// t = 0.3 s: sag 0.352 m against 0.393 m predicted (-10%); 0.452 m is the static
+// Euler-Bernoulli deflection with the beam's own EI, 0.221 m with EI_eff.
+void check_cantilever_sag(const std::string& model_path, const nlohmann::json& frame) {
+    auto m = hm::load_model(model_path);
+    REQUIRE_MESSAGE(m.is_ok(), m.message());
+    REQUIRE(m->regions.size() == 1);
+    const auto& R = m->regions[0];
+    const auto& P = frame["positions"];
+    REQUIRE(P.size() == m->rest_positions.size());
+    auto pos = [&](size_t i) { return Eigen::Vector3d(P[i][0].get<double>(), P[i][1].get<double>(), P[i][2].get<double>()); };
+    // Anchored nodes: exactly at rest (their rows of Phi are zero; warping keeps 0 at 0).
+    int anchored = 0;
+    double worst_anchor = 0;
+    for (int i = 0; i < R.local_nodes(); ++i)
+        if (R.anchored[i]) {
+            ++anchored;
+            worst_anchor = std::max(worst_anchor, (pos(R.nodes[i]) - m->rest_positions[R.nodes[i]]).norm());
+        }
+    CHECK(anchored == 17);  // the x = -0.5 end face of bar1
+    CHECK(worst_anchor <= 1e-12);
+    // The model's y-bending frequency: the lowest mode with > 2% effective mass in y.
+    const double mtot = R.node_mass.sum();
+    double omega_y = 0;
+    for (int j = R.rigid_modes; j < R.modes() && omega_y == 0; ++j) {
+        double py = 0;
+        for (int i = 0; i < R.local_nodes(); ++i) py += R.node_mass[i] * R.phi(3 * i + 1, j);
+        if (py * py / mtot > 0.02) omega_y = std::sqrt(R.eigenvalues[j]);
+    }
+    REQUIRE(omega_y > 0);
+    const double E = 1e6, rho = 1100, g = 9.81, L = 1.0, a = 0.2, A = a * a, I = a * a * a * a / 12;
+    const double q = rho * g * A, Pend = 19 * 1.0, beta = 1.8751040687;
+    const double f_eb = beta * beta / (2 * kPi) * std::sqrt(E * I / (rho * A * L * L * L * L));
+    const double EI_eff = rho * A * std::pow(L, 4) * omega_y * omega_y / std::pow(beta, 4);
+    const double static_eb = q * std::pow(L, 4) / (8 * E * I) + Pend * std::pow(L, 3) / (3 * E * I);
+    const double static1 = 1.01339 * q * std::pow(L, 4) / (8 * EI_eff) + 0.97069 * Pend * std::pow(L, 3) / (3 * EI_eff);
+    // Backward Euler on x'' = omega^2 (x_s - x) from rest, to the frame's time.
+    const double dt = 0.01, t = frame["t"].get<double>();
+    const int steps = static_cast<int>(std::lround(t / dt));
+    double x = 0, v = 0;
+    for (int n = 0; n < steps; ++n) {
+        // (x1 - x) / dt = v1, (v1 - v) / dt = omega^2 (x_s - x1)
+        const double w2 = omega_y * omega_y;
+        const double x1 = (x + dt * v + dt * dt * w2 * static1) / (1 + dt * dt * w2);
+        v = (x1 - x) / dt;
+        x = x1;
+    }
+    // Measured sag: the mean downward displacement of the end-face nodes (x = 0.5).
+    double sag = 0;
+    int tip = 0;
+    for (size_t i = 0; i < m->rest_positions.size(); ++i)
+        if (m->rest_positions[i].x() > 0.5 - 1e-9) {
+            sag -= pos(i).y() - m->rest_positions[i].y();
+            ++tip;
+        }
+    REQUIRE(tip > 0);
+    sag /= tip;
+    MESSAGE("bar_cantilever at t = " << t << " s: end sag " << sag << " m; one-mode beam prediction " << x
+                                     << " m (model f_y " << omega_y / (2 * kPi) << " Hz vs Euler-Bernoulli " << f_eb
+                                     << " Hz, EI_eff " << EI_eff << " vs " << E * I << "; static " << static1
+                                     << " m, Euler-Bernoulli static with the beam's EI " << static_eb << " m)");
+    // The model's own stiffness is that of linear tets: above Euler-Bernoulli (measured 1.44x;
+    // 20x2x2 cells give +21%, docs/BEAM.md, and this mesh is coarser), not wildly so.
+    CHECK(omega_y / (2 * kPi) > 1.0 * f_eb);
+    CHECK(omega_y / (2 * kPi) < 1.6 * f_eb);
+    CHECK(sag > 0.75 * x);
+    CHECK(sag < 1.25 * x);
+}
 }  // namespace
 
 TEST_CASE("cli: bake a scene, info --json has the documented keys") {
@@ -40,8 +131,10 @@ TEST_CASE("cli: bake a scene, info --json has the documented keys") {
     CHECK(tj["nodes"] == 152);
     CHECK(tj["frames"].size() == 3);
     CHECK(tj["frames"][2]["positions"].size() == 152);
-    // the anchored end stays put, the tip sags under gravity
-    CHECK(tj["frames"][2]["positions"][0][1].get<double>() < 0.2);
+    CHECK(tj["frames"][2]["frame"] == 30);  // the frame number (not overwritten by the body's frame)
+    CHECK(tj["frames"][2]["t"].get<double>() == doctest::Approx(0.3));
+    CHECK(tj["frames"][2]["body_frame"].contains("position"));
+    check_cantilever_sag(model, tj["frames"][2]);
 }
 
 TEST_CASE("cli: bake a bare mesh with anchor boxes; hybrid scene simulate reports boundary figures") {

@@ -145,8 +145,14 @@ TEST_CASE("a drag pulls a free body along; pinning nodes holds it; letting go re
         REQUIRE(world.step(0.01).is_ok());
     }
     std::vector<Eigen::Vector3d> x;
-    world.node_positions(*body, x);
-    CHECK((x[node] - (start + Eigen::Vector3d(1.0, 0, 0))).norm() < 0.02);
+    REQUIRE(world.node_positions(*body, x).is_ok());
+    const double miss = (x[node] - (start + Eigen::Vector3d(1.0, 0, 0))).norm();
+    MESSAGE("free-body drag: node " << miss << " m off the target, reported residual "
+                                    << world.stats(*body)->constraint_residual);
+    // The hard row is met to BodyDesc::constraint_tolerance of the diagonal (docs/RUNTIME.md),
+    // and reported (measured ~1e-16 m: this drag turns the body little).
+    CHECK(miss <= BodyDesc{}.constraint_tolerance * model->bbox_diagonal);
+    CHECK(std::abs(world.stats(*body)->constraint_residual - miss) <= 1e-12);
     const Eigen::Vector3d c1 = world.frame(*body)->position;
     CHECK(c1.x() > 0.5 + model->frame_com.x());  // the whole body came along (despite gravity it hangs from the node)
     REQUIRE(world.remove_constraint(*c).is_ok());
@@ -156,7 +162,10 @@ TEST_CASE("a drag pulls a free body along; pinning nodes holds it; letting go re
     for (int step = 0; step < 100; ++step) REQUIRE(world.step(0.01).is_ok());
     const Eigen::Vector3d held = world.frame(*body)->position;
     for (int step = 0; step < 10; ++step) REQUIRE(world.step(0.01).is_ok());
-    CHECK((world.frame(*body)->position - held).norm() < 0.05);
+    // Free fall over these 0.1 s would be 0.049 m: the pins must hold it far better.
+    const double held_moved = (world.frame(*body)->position - held).norm();
+    MESSAGE("pinned: the frame moved " << held_moved << " m in 0.1 s");
+    CHECK(held_moved < 1e-6);  // measured ~1e-11 m
     for (auto id : *pins) REQUIRE(world.remove_constraint(id).is_ok());
     const double y0 = world.frame(*body)->position.y();
     for (int step = 0; step < 50; ++step) REQUIRE(world.step(0.01).is_ok());

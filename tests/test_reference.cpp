@@ -136,8 +136,11 @@ TEST_CASE("co-rotational agrees with LinearFem for small deformations") {
             worst = std::max(worst, (uc - lin.displacement()).cwiseAbs().maxCoeff());
             scale = std::max(scale, lin.displacement().cwiseAbs().maxCoeff());
         }
+        MESSAGE("co-rotational vs linear, displacement ~" << scale << " m: max difference " << worst / scale
+                                                         << " of it");
         CHECK(scale > 1e-8);
-        CHECK(worst <= 1e-3 * scale);
+        // The two differ by O(u / L) of u (rotations of ~u / L): measured 3.0e-6 at u ~ 4e-6 m.
+        CHECK(worst <= 1e-5 * scale);
         // anchored nodes stayed put
         for (int i = 0; i < n; ++i)
             if (cd.anchored[i]) CHECK((co.positions().segment<3>(3 * i) - mesh.nodes[i]).norm() == 0.0);
