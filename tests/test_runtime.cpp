@@ -232,16 +232,27 @@ TEST_CASE("position constraints: a hard drag reaches its target; soft pulls towa
     for (int i = 0; i < 200; ++i) REQUIRE(world.step(0.01).is_ok());
     world.node_positions(*body, x);
     const double err = (x[tip] - target).norm();
-    MESSAGE("hard drag: residual " << world.stats(*body)->constraint_residual << ", tip error " << err);
-    CHECK(err < 1e-2 * 0.3);  // rows use W from the start of each step: O(change of W per step)
+    const double res = world.stats(*body)->constraint_residual;
+    // The hard rows are iterated until the reconstructed node misses its target by at most
+    // BodyDesc::constraint_tolerance of the bbox diagonal (docs/RUNTIME.md), and the body
+    // reports that reconstructed miss.
+    const double tol = BodyDesc{}.constraint_tolerance * m->bbox_diagonal;
+    MESSAGE("hard drag: residual " << res << ", tip error " << err << " m, tolerance " << tol << " m");
+    CHECK(res <= tol);
+    CHECK(err <= tol);
+    CHECK(std::abs(err - res) <= 1e-12);
     REQUIRE(world.remove_constraint(*c).is_ok());
     CHECK(!world.is_valid(*c));
     CHECK(!world.remove_constraint(*c).is_ok());
     auto s = world.add_position_constraint(*body, tip, target, 1e5);  // [N/m]
     REQUIRE(s.is_ok());
     for (int i = 0; i < 50; ++i) REQUIRE(world.step(0.01).is_ok());
-    world.node_positions(*body, x);
-    CHECK((x[tip] - target).norm() < 0.05);
+    REQUIRE(world.node_positions(*body, x).is_ok());
+    const double soft_err = (x[tip] - target).norm();
+    MESSAGE("soft pull (1e5 N/m) after 0.5 s: tip " << soft_err << " m off the target");
+    // Measured 2.5 mm: the spring holds the tip against the bar's pull back to rest (without it
+    // the tip would spring back by ~0.3 m in these 0.5 s).
+    CHECK(soft_err < 5e-3);
 }
 
 TEST_CASE("conflicting and excess constraints give a least-squares answer, never NaN") {
@@ -288,7 +299,16 @@ TEST_CASE("extremes stay finite and sensible") {
         return s;
     };
     for (double nu : {0.0, 0.25, 0.499}) run(anchored(hmtest::one_region_scene(1e5, nu, 1000, 12)), 0.01, 50, 0);
-    for (double E : {1e2, 1e11}) run(anchored(hmtest::one_region_scene(E, 0.3, 1000, 12)), 0.01, 50, 0);
+    for (double E : {1e2, 1e11}) {
+        const auto x = run(anchored(hmtest::one_region_scene(E, 0.3, 1000, 12)), 0.01, 50, 0);
+        double moved = 0;
+        for (size_t i = 0; i < x.size(); ++i) moved = std::max(moved, (x[i] - mesh.nodes[i]).norm());
+        MESSAGE("E " << E << ": max node displacement after 0.5 s under gravity " << moved << " m");
+        // E 1e11: a 1 m steel-stiff bar sags q L^4 / (8 EI) = 3.7e-6 m (docs/BEAM.md; at most twice
+        // that dynamically, and the coarse mesh is stiffer); E 1e2 (100 Pa) collapses.
+        if (E > 1e10) CHECK(moved < 1e-5);
+        else CHECK(moved > 0.1);
+    }
     for (double dt : {1e-5, 0.1}) run(anchored(hmtest::one_region_scene(1e5, 0.3, 1000, 12)), dt, 30, 0);
     for (Integrator in : {Integrator::BackwardEuler, Integrator::Newmark}) {
         const auto x = run(anchored(hmtest::one_region_scene(1e5, 0.3, 1000, 12)), 0.01, 30, 1e6, in);
