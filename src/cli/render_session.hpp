@@ -1,8 +1,8 @@
 // A scene simulated and drawn offscreen, frame by frame: what `hybridmodal render`
 // runs, and what the render tests drive (they include this file's .cpp).
 //
-//   bake (or load) the model -> World with the scene's body, initial state and actions
-//   (cli/scene_actions) -> a GpuContext + SceneRenderer + OffscreenTarget; with the
+//   bake (or load) the model -> World with the scene's colliders, one body per instance
+//   and the actions on body 0 (cli/scene_actions) -> a GpuContext + SceneRenderer + OffscreenTarget; with the
 //   Vulkan backend the World's backend is a VulkanBackend adopted on the renderer's
 //   device and queue, and the renderer draws its output buffers in place (zero copy).
 //
@@ -12,6 +12,9 @@
 // VERTEX_INPUT) and SceneRenderer::record's compute->vertex-input barrier makes the
 // writes visible; draw() waits for the frame's fence before it returns, so the next
 // reconstruct never overwrites buffers still being read.
+//
+// Bodies: mesh slot b draws body b (instance order); on the Vulkan path each slot binds its
+// body's range of the batch output (the batch order of reconstruct_model_batch).
 //
 // The camera is fixed for the whole run: fitted to the rest bounds of the render
 // mesh united with the bounds the tet nodes sweep over the planned frames (a quick
@@ -81,11 +84,13 @@ private:
     std::unique_ptr<render::OffscreenTarget> target_;
     std::unique_ptr<World> world_;
     VulkanBackend* vk_backend_ = nullptr;  ///< owned by world_ (null on the CPU path)
-    BodyId body_;
+    BodyId body_;                  ///< body 0: the actions' body
+    std::vector<BodyId> bodies_;   ///< every body, instance order (bodies_[0] == body_)
+    std::vector<BodyId> batch_order_;  ///< Vulkan path: body of each range of the batch output
     SceneActions actions_;
     render::Camera camera_;
     int frame_ = 0;
-    HostVertices host_;
+    std::vector<HostVertices> host_;  ///< CPU path: per body
     std::vector<Eigen::Vector3d> nodes_;
 };
 

@@ -15,14 +15,18 @@ Status check_model_matches(const Model& m, const SceneDesc& s) {
 }
 
 BodyDesc scene_body_desc(const SceneDesc& scene, const SimulationDesc& sim, const Model& m, std::string* warning) {
+    return scene_body_desc(scene.initial, sim, m, warning);
+}
+
+BodyDesc scene_body_desc(const InitialState& in, const SimulationDesc& sim, const Model& m, std::string* warning) {
     BodyDesc bd;
     bd.integrator = sim.integrator;
     bd.alpha = sim.alpha;
     bd.beta = sim.beta;
     bd.warping = sim.warping;
     bd.rigid_kinematics = sim.rigid_kinematics;
+    bd.contact_samples = sim.contact_samples;
     // Initial state about the centre of mass (free bodies): rotation about the com, then placed.
-    const auto& in = scene.initial;
     const double angle = in.rotation.norm();
     const Eigen::Matrix3d R =
         angle > 0 ? Eigen::AngleAxisd(angle, in.rotation / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();
@@ -35,6 +39,47 @@ BodyDesc scene_body_desc(const SceneDesc& scene, const SimulationDesc& sim, cons
     if (warning && !m.floating && (in.velocity.norm() > 0 || in.angular_velocity.norm() > 0))
         *warning = "initial velocities ignored: the body is anchored";
     return bd;
+}
+
+std::vector<InitialState> scene_instances(const SceneDesc& scene) {
+    if (!scene.instances.empty()) return scene.instances;
+    return {scene.initial};
+}
+
+Result<std::vector<ColliderId>> add_scene_colliders(World& world, const SceneDesc& scene) {
+    std::vector<ColliderId> ids;
+    ids.reserve(scene.colliders.size());
+    for (size_t i = 0; i < scene.colliders.size(); ++i) {
+        const ColliderDesc& d = scene.colliders[i];
+        // make_collider prefixes its errors with d.where ("<scene>: colliders[i]") when set.
+        const std::string where = d.where.empty() ? "colliders[" + std::to_string(i) + "]" : d.where;
+        auto c = make_collider(d);
+        if (!c) return Status::error(d.where.empty() ? where + ": " + c.message() : c.message());
+        auto id = world.add_collider(*c);
+        if (!id) return Status::error(where + ": " + id.message());
+        ids.push_back(*id);
+    }
+    return ids;
+}
+
+Result<std::vector<BodyId>> create_scene_bodies(World& world, const ModelPtr& model, const SceneDesc& scene,
+                                                const SimulationDesc& sim,
+                                                const std::function<void(const std::string&)>& warn) {
+    if (!model) return Status::error("create_scene_bodies: no model");
+    const std::vector<InitialState> inst = scene_instances(scene);
+    std::vector<BodyId> bodies;
+    bodies.reserve(inst.size());
+    for (size_t i = 0; i < inst.size(); ++i) {
+        // instances[i] in messages when the scene has "instances", else the single body.
+        const std::string what = scene.instances.empty() ? std::string() : "instances[" + std::to_string(i) + "]: ";
+        std::string warning;
+        const BodyDesc bd = scene_body_desc(inst[i], sim, *model, &warning);
+        if (!warning.empty() && warn) warn(what + warning);
+        auto b = world.create_body(model, bd);
+        if (!b) return Status::error(what + b.message());
+        bodies.push_back(*b);
+    }
+    return bodies;
 }
 
 Status SceneActions::attach(World& world, BodyId body, const Model& m, const SceneDesc& scene,

@@ -1,7 +1,11 @@
-// The scene's initial state and actions applied to a World body, shared by
-// `simulate` and `render` (one definition of how a scene drives a body):
-//  * the BodyDesc from the simulation settings and `initial` (rotation about the
-//    centre of mass, position, initial velocities of a free body);
+// The scene's bodies, colliders and actions in a World, shared by `simulate`,
+// `render` and `view` (one definition of how a scene drives a world):
+//  * the scene's colliders, added in order (errors name the collider's JSON path);
+//  * one body per instance ("instances", in order; without it the one body of
+//    `initial`): the BodyDesc from the simulation settings (contact_samples
+//    included) and the instance's state (rotation about the centre of mass,
+//    position, initial velocities of a free body);
+//  * the actions drive body 0 (the first instance) only;
 //  * force actions: the force on every node whose rest position is in the box,
 //    on the frames whose start time t0 = (frame - 1) dt lies in [start, end);
 //  * drag actions: a position constraint (hard, or soft with `stiffness`) on the
@@ -23,6 +27,21 @@ Status check_model_matches(const Model& m, const SceneDesc& s);
 /// BodyDesc of the scene's body. `warning` (may be null) gets a message when the
 /// scene gives initial velocities to an anchored body (they are ignored).
 BodyDesc scene_body_desc(const SceneDesc& scene, const SimulationDesc& sim, const Model& m, std::string* warning);
+/// The same for one initial state (an element of scene.instances).
+BodyDesc scene_body_desc(const InitialState& in, const SimulationDesc& sim, const Model& m, std::string* warning);
+
+/// Initial states of the scene's bodies: `instances` in order, or the single `initial`.
+std::vector<InitialState> scene_instances(const SceneDesc& scene);
+
+/// Adds the scene's colliders to `world` in order (make_collider reads mesh files).
+/// Errors start with the scene and the collider's JSON path ("scene.json: colliders[2]: ...").
+Result<std::vector<ColliderId>> add_scene_colliders(World& world, const SceneDesc& scene);
+
+/// Creates one body of `model` per scene instance (scene_instances order). Warnings (initial
+/// velocities of an anchored body) go to `warn` if given, naming the instance.
+Result<std::vector<BodyId>> create_scene_bodies(World& world, const ModelPtr& model, const SceneDesc& scene,
+                                                const SimulationDesc& sim,
+                                                const std::function<void(const std::string&)>& warn = {});
 
 class SceneActions {
 public:

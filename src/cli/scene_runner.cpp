@@ -34,6 +34,22 @@ int nearest_node(const std::vector<Eigen::Vector3d>& X, const Eigen::Vector3d& p
     return best;
 }
 
+// The co-rotational reference has no contact and simulates one body: a scene with
+// colliders or several instances cannot be compared, so its runs are refused (rather than
+// silently comparing a contact-free run). The message names the scene and the key.
+Status check_single_body_no_contact(const SceneDesc& s, const char* who) {
+    const std::string file = s.path.empty() ? std::string("scene") : s.path;
+    if (!s.colliders.empty())
+        return Status::error(std::string(who) + ": " + file + ": colliders: the scene has " +
+                             std::to_string(s.colliders.size()) +
+                             " collider(s); the co-rotational reference has no contact (use `simulate`)");
+    if (s.instances.size() > 1)
+        return Status::error(std::string(who) + ": " + file + ": instances: the scene has " +
+                             std::to_string(s.instances.size()) +
+                             " bodies; the comparison runs one body (use `simulate`)");
+    return Status::ok();
+}
+
 bool finite_vec(const std::vector<Eigen::Vector3d>& x) {
     for (const auto& p : x)
         if (!p.allFinite()) return false;
@@ -148,6 +164,7 @@ double max_node_rotation(const Model& m, const Eigen::VectorXd& q, bool deformab
 
 Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const Knobs& k, const RunOptions& o) {
     if (!model) return Result<ReducedRun>::failure("run_reduced: no model");
+    if (auto st = check_single_body_no_contact(c.scene, "run_reduced"); !st) return st;
     const Model& m = *model;
     const SceneDesc scene = apply_knobs(c.scene, k, nullptr);
     const SimulationDesc& sim = scene.simulation;
@@ -327,6 +344,7 @@ Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const 
 }
 
 Result<ReferenceRun> run_reference(const SceneCase& c, const std::vector<int32_t>& tet_region, const ReferenceOptions& o) {
+    if (auto st = check_single_body_no_contact(c.scene, "run_reference"); !st) return st;
     SceneDesc scene = c.scene;
     if (o.lumped) scene.lumped_mass = *o.lumped;
     auto desc = reference::CorotationalFem::from_scene(c.mesh, scene, tet_region);

@@ -13,6 +13,9 @@
 //  * orient: NOT applied in the reference (it has no rotational coordinates);
 //    when a scene has orient actions, the error figures come from a second
 //    reduced run with the orient actions skipped too (`orient_skipped`).
+//
+// Contact: the reference has none and runs one body, so run_reduced and run_reference
+// refuse a scene with colliders or more than one instance (an error naming the key).
 #pragma once
 #include <functional>
 #include <map>

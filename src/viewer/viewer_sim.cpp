@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iostream>
 
 namespace hm::viewer {
 namespace {
@@ -54,6 +55,16 @@ Result<std::unique_ptr<ViewerSim>> ViewerSim::create(const std::string& scene_pa
     wd.threads = 1;  // one body: nothing to run in parallel
     s->world_ = World(wd);
     if (backend) s->world_.set_backend(std::move(backend));
+    // The scene's colliders (kinematic, static here). Errors name the collider's JSON path.
+    for (const auto& cd : s->scene_.colliders) {
+        auto c = make_collider(cd);
+        if (!c) return c.status();
+        if (auto id = s->world_.add_collider(*c); !id) return Status::error(cd.where + ": " + id.message());
+    }
+    // The viewer drives and draws one body: the first instance (scene.initial mirrors it).
+    if (s->scene_.instances.size() > 1)
+        std::cerr << "hybridmodal view: note: " << s->scene_.path << " has " << s->scene_.instances.size()
+                  << " instances; the viewer simulates and shows the first only (use `render` or `simulate` for all)\n";
     s->warping_ = s->scene_.simulation.warping;
     if (auto st = s->create_body(std::nullopt); !st) return st;
     if (auto st = s->start_actions(); !st) return st;
@@ -73,6 +84,7 @@ Status ViewerSim::create_body(const std::optional<FrameState>& keep) {
     bd.beta = sim.beta;
     bd.warping = warping_;
     bd.rigid_kinematics = scene_.simulation.rigid_kinematics;
+    bd.contact_samples = sim.contact_samples;
     if (keep && keep->floating && m.floating) {
         const Eigen::Matrix3d R = keep->orientation.toRotationMatrix();
         bd.transform.linear() = R;

@@ -1,4 +1,5 @@
-// hybridmodal viewer — the simulation side: the scene's body in an hm::World,
+// hybridmodal viewer — the simulation side: the scene's body (its first instance; the
+// scene's colliders are in the world too) in an hm::World,
 // the scene's actions (as `simulate` plays them), the user's drag / twist
 // constraints, reset, and live mode-count changes (a rebake in a background
 // thread, then the body is swapped keeping its floating frame).
