@@ -80,8 +80,13 @@ TEST_CASE("anchored cantilever: eigenvalues match a dense solve; 'all' keeps eve
     const auto& R = model->regions[0];
     CHECK(R.rigid_modes == 0);
     for (int i = 0; i < 15; ++i) CHECK(std::abs(R.eigenvalues[i] - dense[i]) <= 1e-8 * dense[i]);
+    int anchored = 0;
     for (size_t i = 0; i < R.nodes.size(); ++i)
-        if (R.anchored[i]) CHECK(R.phi.middleRows(3 * i, 3).norm() == 0.0);
+        if (R.anchored[i]) {
+            ++anchored;
+            CHECK(R.phi.middleRows(3 * i, 3).norm() == 0.0);
+        }
+    CHECK(anchored == 9);  // the x = 0 face of 6 x 2 x 2 cells: not vacuous
 
     scene.regions[0].all_modes = true;
     auto all = bake(mesh, nullptr, scene);

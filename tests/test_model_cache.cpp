@@ -11,8 +11,8 @@
 
 TEST_CASE("model cache: baked on first use, then loaded; any bake input change misses; corrupt entries rebake") {
     namespace fs = std::filesystem;
-    const fs::path dir = fs::temp_directory_path() / ("hm_cache_test_" + std::to_string(std::rand()));
-    fs::remove_all(dir);
+    const fs::path dir = hmtest::unique_temp_dir("hm_cache_test_");
+    fs::remove_all(dir);  // the cache makes it
     REQUIRE(setenv("HM_CACHE_DIR", dir.c_str(), 1) == 0);
     auto scene = hm::load_scene(std::string(HM_SCENE_DIR) + "/bar_cantilever.json");
     REQUIRE(scene.is_ok());
