@@ -3,10 +3,12 @@
 #ifdef HM_HAS_RENDER
 #include "cli/render_session.hpp"
 #include "cli/model_cache.hpp"
+#include "render/collider_mesh.hpp"
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <optional>
 
 namespace hm::cli {
 namespace {
@@ -140,6 +142,37 @@ Result<std::unique_ptr<RenderSession>> RenderSession::create(const RenderSession
     s->camera_ = render::Camera::fit(lo, hi, aspect, 1.12f);
     s->renderer_->set_style(render::style_for_bounds(lo, hi));
 
+    // ---- colliders: the ground grid on an upward plane, meshes for the others
+    {
+        const Eigen::Vector3f focus = 0.5f * (lo + hi);
+        const float half = 2.f * std::max(1e-3f, (hi - lo).maxCoeff());
+        bool ground_set = false;
+        for (size_t i = 0; i < s->scene_.colliders.size(); ++i) {
+            const ColliderDesc& d = s->scene_.colliders[i];
+            auto c = make_collider(d);  // errors start with the collider's JSON path
+            if (!c) return c.status();
+            if (auto gy = render::horizontal_ground(*c); gy && !ground_set) {
+                s->renderer_->style().ground_height = *gy;
+                ground_set = true;
+                continue;
+            }
+            std::optional<SurfaceMesh> surface;
+            if (c->type() == ColliderType::Mesh) {
+                auto sm = read_surface(d.path);
+                if (!sm) return Status::error(d.where + ": " + sm.message());
+                surface = std::move(sm.value());
+            }
+            auto cm = render::collider_mesh(*c, surface ? &*surface : nullptr, focus, half);
+            if (!cm) return Status::error(d.where + ": " + cm.message());
+            const int slot = kColliderSlot + static_cast<int>(i);
+            if (auto st = s->renderer_->set_mesh(slot, cm->triangles, render::collider_tint(cm->positions.size() / 3),
+                                                 render::MeshShading::Flat);
+                !st)
+                return st;
+            s->colliders_.push_back({slot, std::move(cm->positions)});
+        }
+    }
+
     s->world_ = std::make_unique<World>(wd);
     if (o.backend == "vulkan") {
         auto vb = adopt_vulkan_device(s->ctx_->external_device(), VulkanBackendDesc{});
@@ -228,6 +261,8 @@ Result<render::Image> RenderSession::draw() {
             if (auto st = renderer_->set_vertices_host(static_cast<int>(b), host_[b].positions, host_[b].normals); !st)
                 return st;
     }
+    for (const auto& c : colliders_)
+        if (auto st = renderer_->set_vertices_host(c.slot, c.positions, {}); !st) return st;
     auto img = target_->render(*renderer_, camera_, wait_ptr);
     if (!img) return img.status();
     draw_ms.push_back(ms_since(t0));

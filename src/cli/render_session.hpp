@@ -15,6 +15,9 @@
 //
 // Bodies: mesh slot b draws body b (instance order); on the Vulkan path each slot binds its
 // body's range of the batch output (the batch order of reconstruct_model_batch).
+// Colliders (render/collider_mesh): a plane facing up (within 1 degree of +y) puts the ground
+// grid at its height; any other collider is a flat grey mesh in slot kColliderSlot + i
+// (other planes: a square of 4x the scene's size around its centre). They do not move.
 //
 // The camera is fixed for the whole run: fitted to the rest bounds of the render
 // mesh united with the bounds the tet nodes sweep over the planned frames (a quick
@@ -57,6 +60,8 @@ public:
     Result<render::Image> draw();
 
     [[nodiscard]] int frame() const { return frame_; }
+    /// Bodies drawn (one per scene instance); body b is mesh slot b.
+    [[nodiscard]] int body_count() const { return static_cast<int>(bodies_.size()); }
     [[nodiscard]] double dt() const { return sim_.dt; }
     [[nodiscard]] const ModelPtr& model() const { return model_; }
     [[nodiscard]] render::SceneRenderer& renderer() { return *renderer_; }
@@ -91,6 +96,12 @@ private:
     render::Camera camera_;
     int frame_ = 0;
     std::vector<HostVertices> host_;  ///< CPU path: per body
+    static constexpr int kColliderSlot = 1 << 20;  ///< mesh slot of collider 0 (bodies use 0..n-1)
+    struct DrawnCollider {
+        int slot = 0;
+        std::vector<float> positions;  ///< world [m], 3 floats per vertex
+    };
+    std::vector<DrawnCollider> colliders_;
     std::vector<Eigen::Vector3d> nodes_;
 };
 

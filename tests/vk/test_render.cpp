@@ -61,9 +61,10 @@ Shot shoot(RenderSession& s) {
     Shot r;
     auto a = s.draw();
     REQUIRE_MESSAGE(a, a.message());
-    s.renderer().set_visible(0, false);
+    // Every body (one mesh slot per scene instance) hidden: the mask is all the bodies.
+    for (int i = 0; i < s.body_count(); ++i) s.renderer().set_visible(i, false);
     auto b = s.draw();
-    s.renderer().set_visible(0, true);
+    for (int i = 0; i < s.body_count(); ++i) s.renderer().set_visible(i, true);
     REQUIRE_MESSAGE(b, b.message());
     r.with = std::move(*a);
     r.without = std::move(*b);

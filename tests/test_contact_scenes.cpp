@@ -1,0 +1,127 @@
+// Contact scenes through the tool (issue 11): `hybridmodal simulate` builds the scene's
+// colliders and one body per instance, and --out records every body ("bodies").
+//
+// The scene: two soft boxes (bar1, 1.0 x 0.2 x 0.2 m, rubber E 1e6 Pa, rho 1000 kg/m^3)
+// over a ground plane y = 0 (friction 0.8), the first lying 5 cm above it, the second
+// crosswise (turned 90 degrees about y) 0.25 m above the first, both from rest. The second
+// falls onto the first, which rests on the plane. After 1.5 s (150 frames of 10 ms, damped)
+// both must be at rest: the second on top of the first, no node of either below the plane
+// by more than 1 % of the body size (the solver's slop and margin are far smaller).
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "tool_runner.hpp"
+
+namespace {
+using hmtest::run_tool;
+using hmtest::tmp_path;
+
+constexpr double kBodySize = 1.0;  // bar1's longest side [m]
+
+std::string write_scene(const std::string& name, const std::string& colliders, const std::string& extra = "") {
+    const std::string dir = tmp_path("hm_contact_scenes");
+    std::filesystem::create_directories(dir);
+    const std::string path = dir + "/" + name;
+    std::ofstream f(path);
+    f << R"({"mesh": ")" << HM_MESH_DATA << R"(/bar1.node",
+  "materials": {"rubber": {"E": 1e6, "nu": 0.4, "rho": 1000}},
+  "regions": [{"name": "block", "kind": "deformable", "material": "rubber", "modes": 10, "select": "rest"}],
+  "simulation": {"dt": 0.01, "gravity": [0, -9.81, 0], "damping": {"alpha": 2.0, "beta": 0.002}},
+  "instances": [{"position": [0, 0.15, 0]}, {"position": [0, 0.6, 0], "rotation": [0, 1.5707963, 0]}],
+  "colliders": )" << colliders
+      << extra << "}\n";
+    return path;
+}
+
+double min_y(const nlohmann::json& positions) {
+    double lo = 1e300;
+    for (const auto& p : positions) lo = std::min(lo, p[1].get<double>());
+    return lo;
+}
+
+double max_displacement(const nlohmann::json& a, const nlohmann::json& b) {
+    REQUIRE(a.size() == b.size());
+    double d = 0;
+    for (size_t i = 0; i < a.size(); ++i) {
+        const double dx = a[i][0].get<double>() - b[i][0].get<double>();
+        const double dy = a[i][1].get<double>() - b[i][1].get<double>();
+        const double dz = a[i][2].get<double>() - b[i][2].get<double>();
+        d = std::max(d, std::sqrt(dx * dx + dy * dy + dz * dz));
+    }
+    return d;
+}
+
+}  // namespace
+
+TEST_CASE("simulate: two boxes (instances) over a plane come to rest stacked, above the plane") {
+    const std::string scene =
+        write_scene("stack.json", R"([{"type": "plane", "point": [0, 0, 0], "normal": [0, 1, 0], "friction": 0.8}])");
+    const std::string out = tmp_path("hm_contact_stack_traj.json");
+    std::filesystem::remove(out);
+    const auto r = run_tool("simulate " + scene + " --frames 150 --every 1 --out " + out);
+    REQUIRE_MESSAGE(r.status == 0, r.out);
+    // The per-run summary reports contact: every body, instance order.
+    const auto summary = nlohmann::json::parse(r.out.substr(r.out.find('{')));
+    REQUIRE(summary.contains("bodies"));
+    REQUIRE(summary["bodies"].size() == 2);
+    CHECK(summary["contacts"].get<int>() > 0);  // body 0 lies on the plane
+    CHECK(summary["bodies"][1]["contacts"].get<int>() > 0);  // body 1 lies on body 0
+
+    std::ifstream f(out);
+    REQUIRE(f);
+    const auto traj = nlohmann::json::parse(f);
+    const auto& frames = traj["frames"];
+    REQUIRE(frames.size() == 150);
+    for (const auto& fr : frames) {
+        REQUIRE(fr.contains("bodies"));
+        REQUIRE(fr["bodies"].size() == 2);
+        CHECK(fr["positions"] == fr["bodies"][0]["positions"]);  // body 0 as before
+        for (int b = 0; b < 2; ++b) {
+            const double lo = min_y(fr["bodies"][b]["positions"]);
+            INFO("frame " << fr["frame"] << " body " << b << " lowest node y " << lo);
+            CHECK(lo >= -0.01 * kBodySize);
+        }
+    }
+    const auto& last = frames[frames.size() - 1]["bodies"];
+    const auto& prev = frames[frames.size() - 2]["bodies"];
+    // At rest: under 0.1 mm of motion of any node in the last frame (10 ms, i.e. < 1 cm/s).
+    const double d1 = max_displacement(last[1]["positions"], prev[1]["positions"]);
+    const double d0 = max_displacement(last[0]["positions"], prev[0]["positions"]);
+    INFO("last-frame displacement: body 0 " << d0 << " m, body 1 " << d1 << " m");
+    CHECK(d1 < 1e-4 * kBodySize);
+    CHECK(d0 < 1e-4 * kBodySize);
+    // Stacked: the second box rests on the first (its lowest node near the first's top,
+    // y = 0.2 m), not on the plane beside it.
+    const double lo1 = min_y(last[1]["positions"]);
+    INFO("body 1 lowest node y " << lo1);
+    CHECK(lo1 > 0.15);
+    CHECK(lo1 < 0.25);
+    const double y0 = last[0]["frame"]["position"][1].get<double>();
+    const double y1 = last[1]["frame"]["position"][1].get<double>();
+    CHECK(y1 - y0 == doctest::Approx(0.2).epsilon(0.1));  // two half-thicknesses of 0.1 m
+}
+
+TEST_CASE("simulate: a bad collider is an error naming its JSON path") {
+    // Zero plane normal: the scene parser's message names colliders[0].normal.
+    const std::string zero =
+        write_scene("zero_normal.json", R"([{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 0]}])");
+    const auto a = run_tool("simulate " + zero + " --frames 2");
+    CHECK(a.status == 1);
+    CHECK_MESSAGE(a.out.find("zero_normal.json: colliders[0].normal") != std::string::npos, a.out);
+    CHECK_MESSAGE(a.out.find("must not be zero") != std::string::npos, a.out);
+    // A mesh collider whose file is missing: found when the tool builds the collider
+    // (make_collider), named by the scene, its JSON path and the file.
+    const std::string missing = write_scene(
+        "missing_mesh.json",
+        R"([{"type": "plane", "point": [0, 0, 0], "normal": [0, 1, 0]}, {"type": "mesh", "path": "no_such_ground.obj"}])");
+    const auto b = run_tool("simulate " + missing + " --frames 2");
+    CHECK(b.status == 1);
+    CHECK_MESSAGE(b.out.find("missing_mesh.json: colliders[1]") != std::string::npos, b.out);
+    CHECK_MESSAGE(b.out.find("no_such_ground.obj") != std::string::npos, b.out);
+}
