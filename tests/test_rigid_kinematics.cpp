@@ -339,7 +339,7 @@ TEST_CASE("rigid kinematics: a sagging bar's rigid tip turned by pi hangs where 
     // Both stay rigid; the exact form's interface rows hold to the solver's tolerance.
     CHECK(exact.max_distortion < 1e-12);
     CHECK(warped.max_distortion < 1e-12);
-    CHECK(exact.max_boundary_residual < 1e-5 * diag);
+    CHECK(exact.max_boundary_residual < 1e-8 * diag);  // the solver meets the rows to 1e-3 of its tolerance (1e-6)
 
     // The split: the same case without the turn is what the warped flesh alone gets wrong under
     // this sag; there both forms coincide (the part does not turn: W(0) = I).

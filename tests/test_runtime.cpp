@@ -176,7 +176,7 @@ TEST_CASE("hybrid bar2, 50 modes: boundary deviation stays within 0.5% of the mo
     CHECK(rel < 0.005);
 }
 
-TEST_CASE("Newmark: undamped, unforced energy drift below 1e-6 over 10,000 steps; backward Euler never gains energy") {
+TEST_CASE("Newmark: undamped, unforced energy drift below 1e-6 over 10,000 steps (2e-5 with exact rigid kinematics); backward Euler never gains energy") {
     const auto mesh = hmtest::box_mesh(8, 2, 2, 1.0, 0.2, 0.2);
     const auto model = share(bake(mesh, nullptr, hybrid_bar_scene(24, 2)));
     auto g = hmtest::rng();
@@ -185,12 +185,17 @@ TEST_CASE("Newmark: undamped, unforced energy drift below 1e-6 over 10,000 steps
     for (int i = 0; i < v0.size(); ++i) v0[i] = 0.01 * n(g);
     // start consistent with the boundary constraints: remove the constrained directions
     v0 -= model->boundary_G.transpose() * (model->boundary_G * v0);
-    for (Integrator in : {Integrator::Newmark, Integrator::BackwardEuler}) {
+    // The paper's rigid kinematics keep the reduced system linear: Newmark conserves its energy
+    // to rounding. Exact rigid kinematics add the explicit Euler-Poincare term and the SE(3)
+    // pose update (docs/RUNTIME.md): measured 5.5e-6 here, bounded by 2e-5.
+    for (auto [in, kin] : {std::pair{Integrator::Newmark, RigidKinematics::Warped}, std::pair{Integrator::Newmark, RigidKinematics::Exact},
+                           std::pair{Integrator::BackwardEuler, RigidKinematics::Warped}, std::pair{Integrator::BackwardEuler, RigidKinematics::Exact}}) {
         WorldDesc wd;
         wd.gravity.setZero();
         World world(wd);
         BodyDesc bd;
         bd.integrator = in;
+        bd.rigid_kinematics = kin;
         auto body = world.create_body(model, bd);
         REQUIRE(world.set_state(*body, Eigen::VectorXd::Zero(v0.size()), v0).is_ok());
         auto energy = [&] {
@@ -208,8 +213,9 @@ TEST_CASE("Newmark: undamped, unforced energy drift below 1e-6 over 10,000 steps
             prev = e;
         }
         if (in == Integrator::Newmark) {
-            MESSAGE("Newmark relative energy drift over 10,000 steps: " << maxdrift);
-            CHECK(maxdrift < 1e-6);
+            MESSAGE("Newmark relative energy drift over 10,000 steps (" << (kin == RigidKinematics::Exact ? "exact" : "warped")
+                                                                     << " rigid kinematics): " << maxdrift);
+            CHECK(maxdrift < (kin == RigidKinematics::Exact ? 2e-5 : 1e-6));
         } else {
             CHECK(!increased);
             CHECK(prev < e0);

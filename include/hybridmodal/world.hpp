@@ -14,6 +14,7 @@
 #include <Eigen/Geometry>
 
 #include "hybridmodal/backend.hpp"
+#include "hybridmodal/colliders.hpp"
 #include "hybridmodal/model.hpp"
 #include "hybridmodal/scene.hpp"
 #include "hybridmodal/status.hpp"
@@ -38,6 +39,41 @@ struct ConstraintId {
     friend bool operator==(ConstraintId, ConstraintId) = default;
 };
 
+/// Collider handle (per world), same scheme as BodyId.
+struct ColliderId {
+    uint32_t index = 0;
+    uint32_t generation = 0;
+    [[nodiscard]] bool is_null() const { return index == 0; }
+    friend bool operator==(ColliderId, ColliderId) = default;
+};
+
+/// A contact found by the engine's own collision system, for the next step only
+/// (World::add_contact; docs/CONTACT.md). The same solver treats it as a collider contact.
+struct ExternalContact {
+    int node = -1;            ///< input node of the body ...
+    int render_vertex = -1;   ///< ... or, when node < 0, a render-mesh vertex (through its embedding)
+    Eigen::Vector3d normal{0, 1, 0};  ///< world, pointing from the other side towards the body (normalised)
+    double depth = 0;         ///< penetration at the start of the step [m] (> 0 overlapping, < 0 a gap)
+    double friction = 0.5;    ///< Coulomb coefficient, >= 0
+    double restitution = 0;   ///< in [0, 1]
+    Eigen::Vector3d other_velocity = Eigen::Vector3d::Zero();  ///< of the other side at the contact [m/s]
+};
+
+/// Contact settings of a world (docs/CONTACT.md).
+struct ContactSettings {
+    bool enabled = true;       ///< colliders, engine contacts and body-body contact
+    bool body_body = true;     ///< hybridmodal bodies touch each other (not themselves)
+    int iterations = 60;       ///< projected Gauss-Seidel sweeps over the contacts of a step, >= 1
+    /// Speculative distance [fraction of the body's bbox diagonal]: points this close to a
+    /// surface where the planned step puts them become contacts (they may close the gap, not
+    /// cross it). Fast points are caught by the swept test whatever the margin.
+    double margin = 1e-3;
+    /// Penetration left alone [fraction of the body's bbox diagonal] (no push-out below it: no jitter).
+    double slop = 1e-4;
+    double body_friction = 0.5;     ///< friction between two hybridmodal bodies
+    double body_restitution = 0.0;  ///< restitution between two hybridmodal bodies
+};
+
 /// Per-body creation settings (a plain struct with defaults).
 struct BodyDesc {
     Eigen::Isometry3d transform = Eigen::Isometry3d::Identity();  ///< model -> world
@@ -55,6 +91,8 @@ struct BodyDesc {
     /// Stop tolerance of those iterations: Euclidean norm of the hard-row misses, as a
     /// fraction of the model's bounding-box diagonal. > 0.
     double constraint_tolerance = 1e-6;
+    bool collide = true;  ///< takes part in contact (colliders, engine contacts, other bodies)
+    ContactSamples contact_samples = ContactSamples::TetBoundary;  ///< the body's points tested for contact
     // Free (unanchored) models only: the floating frame's initial motion.
     Eigen::Vector3d linear_velocity = Eigen::Vector3d::Zero();   ///< of the centre of mass, world [m/s]
     Eigen::Vector3d angular_velocity = Eigen::Vector3d::Zero();  ///< about the centre of mass, world [rad/s]
@@ -79,6 +117,7 @@ struct WorldDesc {
     Eigen::Vector3d gravity{0, -9.81, 0};  ///< [m/s^2], world space
     ParallelFor parallel_for;              ///< nullptr: the world uses up to `threads` std::threads
     int threads = 2;                       ///< used when parallel_for is null; 1 = serial
+    ContactSettings contact;
 };
 
 /// What a body reports after a step.
@@ -105,6 +144,8 @@ struct BodyStats {
     /// degrades. true when max_modal_rotation > kLargeTwist (docs/STABILITY.md).
     bool large_twist = false;
     int active_constraints = 0;
+    int contacts = 0;                 ///< contact points of the last step (colliders, engine, bodies)
+    double max_penetration = 0;       ///< deepest contact penetration after the last step [m] (0: none)
     int free_dofs = 0;                ///< reduced DOFs left after all hard constraints
 };
 
@@ -163,6 +204,18 @@ public:
     Status set_constraint_target(ConstraintId c, const Eigen::Vector3d& target);
     Status remove_constraint(ConstraintId c);
     [[nodiscard]] bool is_valid(ConstraintId c) const;
+
+    // ---- contact (docs/CONTACT.md) ---------------------------------------------------
+    /// Adds a static or kinematic collider (a copy; mesh data shared).
+    Result<ColliderId> add_collider(const Collider& collider);
+    Status remove_collider(ColliderId id);
+    [[nodiscard]] bool is_valid(ColliderId id) const;
+    /// Moves a kinematic collider (pose now, velocity over the next step; contact sees it).
+    Status set_collider_pose(ColliderId id, const ColliderPose& pose, const ColliderVelocity& velocity = {});
+    Status set_collider_material(ColliderId id, const ContactMaterial& material);
+    [[nodiscard]] const Collider* collider(ColliderId id) const;  ///< null for an invalid handle
+    /// An engine-found contact for the next step (cleared after it). Errors leave the world unchanged.
+    Status add_contact(BodyId body, const ExternalContact& contact);
 
     // ---- stepping ---------------------------------------------------------------
     /// Advances every body by dt [s] (0 < dt, finite). Bodies step in parallel.

@@ -60,6 +60,10 @@ struct Body {
     Eigen::VectorXd q, v;                 ///< reduced state
     std::vector<std::pair<int, Eigen::Vector3d>> forces;  ///< (copy index, model-space force [N]) this step
     std::vector<uint32_t> constraints;    ///< constraint slots (world-level) on this body
+    std::vector<ExternalContact> external;  ///< engine contacts for the next step
+    std::vector<std::vector<std::pair<int, double>>> contact_samples;  ///< built on first contact (copies, weights)
+    int last_contacts = 0;
+    double last_penetration = 0;
     SchurCache schur;
     /// Rigid regions with reduced coordinates (exact rigid kinematics; rigid_kinematics.hpp).
     std::vector<RigidMap> rigid;
@@ -69,6 +73,50 @@ struct Body {
     int last_free_dofs = 0;
     int last_active = 0;
 };
+
+/// A planned step: what plan_step solved (the bilateral rows: fortified interface rows and
+/// manipulation constraints) and what commit_step needs to finish it. Between the two,
+/// World::step solves the contacts of all bodies and changes u1 (and q1) by velocity
+/// changes that keep the bilateral rows (contact_*.cpp).
+struct StepWork {
+    double h = 0, hq = 0, theta0 = 0;
+    bool exact = false;          ///< exact rigid kinematics active
+    bool frame_in_kkt = false;   ///< floating: the frame velocities were (or are, after contact) solved
+    bool manip_frame = false;    ///< floating with manipulation constraints (post-stabilisation)
+    int D = 0;                   ///< unknowns: Q modal + 6 frame (floating)
+    Eigen::Matrix3d Rt = Eigen::Matrix3d::Identity();    ///< model -> world at the start of the step
+    Eigen::Matrix3d Iinv = Eigen::Matrix3d::Zero();      ///< frame inverse inertia (model axes)
+    Eigen::Vector3d F_l = Eigen::Vector3d::Zero(), tau_l = Eigen::Vector3d::Zero();  ///< frame force, torque (model)
+    Eigen::VectorXd u1;          ///< D: velocities (modal; frame V, W in model axes)
+    Eigen::VectorXd q1;          ///< Q: the coordinates reached with u1
+    std::vector<const Manip*> manips;
+    int hard_rows = 0, iterations = 0, free = 0;
+    double residual = 0, boundary_residual = 0;
+    std::vector<double> orient_miss2;
+    bool contact = false;        ///< contact changed u1 this step
+};
+
+/// First half of step_body: the bilateral solve. Leaves the body unchanged.
+Status plan_step(Body& body, const std::vector<const Manip*>& manips, const Eigen::Vector3d& gravity_world, double h,
+                 StepWork& work);
+/// Second half: commits q1, u1 and the frame (only when finite; else an error, state kept).
+Status commit_step(Body& body, StepWork& work);
+
+/// q reached from (ql, ul) with velocities u (D or Q): linear, exact rigid regions on SE(3).
+Eigen::VectorXd q_step_from(const Body& body, const StepWork& work, const Eigen::VectorXd& ql,
+                            const Eigen::VectorXd& ul, const Eigen::VectorXd& u);
+/// Rows (3 x D) of the world-space velocity of a point sum_j weight_j x(copy_j) at the end of
+/// the step per unit change of u1 (linearised at q1; rigid columns on SE(3), frame columns).
+Eigen::MatrixXd point_velocity_rows(const Body& body, const StepWork& work,
+                                    const std::vector<std::pair<int, double>>& copies);
+/// World position of that point at the start of the step and at the end reached with u1.
+Eigen::Vector3d point_start(const Body& body, const std::vector<std::pair<int, double>>& copies);
+Eigen::Vector3d point_end(const Body& body, const StepWork& work, const std::vector<std::pair<int, double>>& copies);
+/// Z = P Gc^T (D x m): velocity change per unit impulse on the rows Gc (m x D) that keeps the
+/// bilateral rows (hard rows exactly to first order, soft rows with their compliance).
+Eigen::MatrixXd constrained_response(const Body& body, const StepWork& work, const Eigen::MatrixXd& Gc);
+/// u1 += du, and q1 moved on accordingly.
+void apply_velocity_change(const Body& body, StepWork& work, const Eigen::VectorXd& du);
 
 /// One implicit step of one body. `manips` are the active manipulation
 /// constraints with their world targets. Writes the new state into body.q/v

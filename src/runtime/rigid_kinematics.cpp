@@ -30,9 +30,25 @@ Eigen::Vector3d log_near(const Eigen::Matrix3d& R, const Eigen::Vector3d& near, 
     return a * (phi + kTwoPi * n);
 }
 
+}  // namespace
+
+Eigen::Matrix3d warp_inverse(const Eigen::Vector3d& theta) {
+    const Eigen::Matrix3d W = warp::W<double>(theta);
+    // W's singular values are 1 (along theta) and 2 |sin(t/2)| / t (twice, across): they
+    // vanish at t = 2 pi n. Far from there the inverse is exact; within ~2 pi kWarpDamping
+    // rad of it, damped least squares (what the warped flesh can follow, nothing more).
+    Eigen::JacobiSVD<Eigen::Matrix3d> svd(W, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    const Eigen::Vector3d sv = svd.singularValues();
+    if (sv.minCoeff() > 4 * kWarpDamping) return svd.matrixV() * sv.cwiseInverse().asDiagonal() * svd.matrixU().transpose();
+    const Eigen::Vector3d damped = sv.cwiseQuotient((sv.array().square() + kWarpDamping * kWarpDamping).matrix());
+    return svd.matrixV() * damped.asDiagonal() * svd.matrixU().transpose();
+}
+
+namespace {
+
 void set_q(const RigidMap& g, const Eigen::Vector3d& theta, const Eigen::Vector3d& d, double* qr) {
     Eigen::Matrix<double, 6, 1> tt;
-    tt.head<3>() = warp::W<double>(theta).partialPivLu().solve(d);  // t~ = W(theta)^-1 d
+    tt.head<3>() = warp_inverse(theta) * d;  // t~ = W(theta)^-1 d
     tt.tail<3>() = theta;
     Eigen::Map<Eigen::VectorXd>(qr, g.k) = g.Lp * tt;
 }
@@ -113,7 +129,7 @@ Eigen::MatrixXd jacobian(const RigidMap& g, const double* qr) {
     const Eigen::Map<const Eigen::VectorXd> q(qr, g.k);
     const Eigen::Matrix<double, 6, 1> tt = g.L * q;
     const Eigen::Vector3d theta = tt.tail<3>(), tq = tt.head<3>();
-    const Eigen::Matrix3d Winv = warp::W<double>(theta).inverse();
+    const Eigen::Matrix3d Winv = warp_inverse(theta);
     const Eigen::Matrix3d WinvT = Winv.transpose();
     const Eigen::Matrix3d R = warp::R<double>(theta);
     // d theta = W^-T dw;  d t~ = W^-1 (R dV - dW/dw(theta, t~) d theta).

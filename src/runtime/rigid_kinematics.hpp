@@ -43,6 +43,12 @@ struct RigidMap {
     Eigen::Matrix3d J = Eigen::Matrix3d::Zero();   ///< inertia about c0, body axes [kg m^2]
 };
 
+/// Damping of W(theta)^-1 near |theta| = 2 pi n (n >= 1), where W is singular: the
+/// smallest singular value below which the inverse is damped (see warp_inverse).
+inline constexpr double kWarpDamping = 1e-2;
+/// W(theta)^-1, damped near its singularities (docs/RUNTIME.md, "Rigid regions").
+Eigen::Matrix3d warp_inverse(const Eigen::Vector3d& theta);
+
 /// One map per rigid region with reduced coordinates. Error if a rigid region's basis
 /// is not a rigid motion (a corrupt model), naming the region.
 Result<std::vector<RigidMap>> build_rigid_maps(const Model& m);

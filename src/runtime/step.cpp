@@ -151,7 +151,8 @@ void free_rotor(Frame& F, double h) {
 
 }  // namespace
 
-Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::Vector3d& gravity_world, double h) {
+Status plan_step(Body& b, const std::vector<const Manip*>& manips, const Eigen::Vector3d& gravity_world, double h,
+                 StepWork& w) {
     const Model& m = *b.model;
     const int Q = m.total_modes;
     const int D = Q + (b.floating ? 6 : 0);
@@ -198,7 +199,7 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
     const bool frame_in_kkt = b.floating && !manips.empty();
     Eigen::Vector3d V1 = Eigen::Vector3d::Zero(), W1 = Eigen::Vector3d::Zero();
     Eigen::Matrix3d Iinv = Eigen::Matrix3d::Zero();
-    if (frame_in_kkt) {
+    if (b.floating) {  // also without manipulation constraints: contact may need them
         Iinv = b.frame.P * b.frame.I.cwiseInverse().asDiagonal() * b.frame.P.transpose();
         V1 = Rt.transpose() * b.frame.V + h * F_l / m.frame_mass;
         W1 = Iinv * (Rt.transpose() * b.frame.L + h * tau_l);
@@ -238,6 +239,18 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
             }
         return q;
     };
+    // The q reached with velocity u, moving on from (q_lin, u_lin): for exact rigid regions the
+    // pose of q_lin moved by the twist increment hq (u - u_lin), so that N(q_lin) is exact at u_lin
+    // and the correction passes converge quadratically.
+    auto q_from = [&](const Eigen::VectorXd& ql, const Eigen::VectorXd& ul, const Eigen::VectorXd& u) -> Eigen::VectorXd {
+        Eigen::VectorXd q = ql + cf.hq * (u.head(Q) - ul);
+        if (exact)
+            for (const auto& g : b.rigid) {
+                const Eigen::VectorXd delta = cf.hq * (u.segment(g.offset, g.k) - ul.segment(g.offset, g.k));
+                advance(g, ql.data() + g.offset, delta.data(), q.data() + g.offset);
+            }
+        return q;
+    };
     // Rows G (in q) -> rows in the velocities: rigid columns times N = dq/d(twist increment).
     auto apply_N = [&](Eigen::Ref<Eigen::MatrixXd> G, const std::vector<Eigen::MatrixXd>& N) {
         for (size_t i = 0; i < b.rigid.size(); ++i) {
@@ -250,7 +263,7 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
     int iterations = 0;
     std::vector<double> orient_miss2;  // squared misses of hard orientation rows (floating: re-used after the step)
     int free = Q - rb + (b.floating ? 6 : 0);
-    Eigen::VectorXd u1(D);
+    Eigen::VectorXd u1(D), q1_solved;
     u1.head(Q) = v1;
     if (b.floating) u1.segment<3>(Q) = V1, u1.tail<3>() = W1;
     if (rb > 0 || p > 0) {
@@ -276,7 +289,7 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
             Eigen::VectorXd dm(p);
             std::vector<double> omiss;
             auto pass = [&](const Eigen::VectorXd& u_lin, const Eigen::VectorXd& q_lin, const Eigen::VectorXd& base,
-                            bool correct, Eigen::VectorXd& u, int& rank, double& res, double& res_b) {
+                            bool correct, Eigen::VectorXd& u, Eigen::VectorXd& qn, int& rank, double& res, double& res_b) {
                 std::vector<Eigen::MatrixXd> N;
                 if (exact)
                     for (const auto& g : b.rigid) N.push_back(jacobian(g, q_lin.data() + g.offset));
@@ -338,7 +351,7 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
                 }
                 // True misses at the q this pass reaches: position rows from the reconstructed node
                 // (the backends' maths), orientation rows from the rows, boundary rows from G q.
-                const Eigen::VectorXd qn = q_of(u);
+                qn = q_from(q_lin, u_lin, u);
                 double r2 = 0;
                 omiss.clear();
                 for (int i = 0; i < nm; ++i) {
@@ -368,29 +381,32 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
             // smooth motion the first pass then misses only by O(h^2 |dv| |dw|), one pass). Linear
             // rows do not depend on it: there the start of the step is used.
             Eigen::VectorXd u_lin = nonlinear ? Eigen::VectorXd(b.v) : Eigen::VectorXd(-cf.theta0 * b.v);
-            Eigen::VectorXd q_lin = nonlinear ? q_of(b.v) : b.q, u = u_free, best_u;
+            Eigen::VectorXd q_lin = nonlinear ? q_of(b.v) : b.q, u = u_free, best_u, qn;
             double best = std::numeric_limits<double>::infinity(), prev = best;
             int best_rank = 0;
             for (int it = 0; it < max_it; ++it) {
                 int rank = 0;
                 double res = 0, res_b = 0;
                 const Eigen::VectorXd base = u;
-                pass(u_lin, q_lin, base, it > 0, u, rank, res, res_b);
+                pass(u_lin, q_lin, base, it > 0, u, qn, rank, res, res_b);
                 ++iterations;
                 const double tot = std::hypot(res, res_b);
                 if (best_u.size() == 0 || tot < best || (std::isnan(best) && !std::isnan(tot))) {  // keep the best pass
                     best = tot;
                     best_u = u;
+                    q1_solved = qn;
                     best_rank = rank;
                     orient_miss2 = omiss;
                     residual = res;
                     boundary_residual = res_b;
                 }
                 // Stop when met, when no longer converging (conflicting rows: least squares), or at the cap.
-                if (!(tot > tol) || !(tot < 0.5 * prev)) break;
+                // The boundary rows are met 1000x tighter: the interface stays as exact as before.
+                const bool met = !(res > tol) && !(res_b > 1e-3 * tol);
+                if (met || !(tot < 0.5 * prev)) break;
                 prev = tot;
                 u_lin = u.head(Q);
-                q_lin = q_of(u);
+                q_lin = qn;
             }
             u1 = best_u;
             free -= std::min(hard_rows, best_rank);
@@ -398,7 +414,40 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
         v1 = u1.head(Q);
         if (b.floating) V1 = u1.segment<3>(Q), W1 = u1.tail<3>();
     }
-    const Eigen::VectorXd q1 = q_of(v1);
+    w.h = h, w.hq = cf.hq, w.theta0 = cf.theta0;
+    w.exact = exact;
+    w.frame_in_kkt = frame_in_kkt;
+    w.manip_frame = frame_in_kkt;
+    w.D = D;
+    w.Rt = Rt;
+    w.Iinv = Iinv;
+    w.F_l = F_l, w.tau_l = tau_l;
+    w.u1 = u1;
+    w.u1.head(Q) = v1;
+    if (b.floating) w.u1.segment<3>(Q) = V1, w.u1.tail<3>() = W1;
+    w.q1 = q1_solved.size() ? q1_solved : q_of(v1);
+    w.manips = manips;
+    w.hard_rows = hard_rows, w.iterations = iterations, w.free = free;
+    w.residual = residual, w.boundary_residual = boundary_residual;
+    w.orient_miss2 = orient_miss2;
+    w.contact = false;
+    return Status::ok();
+}
+
+Status commit_step(Body& b, StepWork& w) {
+    const Model& m = *b.model;
+    const int Q = m.total_modes;
+    const double h = w.h;
+    const Eigen::VectorXd& q1 = w.q1;
+    const Eigen::VectorXd v1 = w.u1.head(Q);
+    const Eigen::Vector3d V1 = b.floating ? Eigen::Vector3d(w.u1.segment<3>(Q)) : Eigen::Vector3d::Zero();
+    const Eigen::Vector3d W1 = b.floating ? Eigen::Vector3d(w.u1.tail<3>()) : Eigen::Vector3d::Zero();
+    const bool frame_in_kkt = w.frame_in_kkt || w.contact;
+    const Eigen::Matrix3d& Rt = w.Rt;
+    const Eigen::Vector3d& F_l = w.F_l;
+    const Eigen::Vector3d& tau_l = w.tau_l;
+    const auto& manips = w.manips;
+    double residual = w.residual;
     if (!q1.allFinite() || !v1.allFinite() || !V1.allFinite() || !W1.allFinite())
         return Status::error("step: the solve produced non-finite values; state left unchanged");
     if (b.floating) {
@@ -426,7 +475,7 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
     }
     b.q = q1;
     b.v = v1;
-    if (frame_in_kkt) {
+    if (w.manip_frame) {
         // Post-stabilisation: the rotation update R1 = R0 exp(h w1) drifts hard position
         // constraints by O(h^2 w^2 r) (the rows are linear in the rotation). Shift the frame
         // by the least-squares translation that removes that drift; velocities untouched,
@@ -444,9 +493,9 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
         }
         // Report what is left after the frame moved: hard position rows from the reconstructed
         // nodes in the world, orientation rows as solved.
-        if (hard_rows > 0) {
+        if (w.hard_rows > 0) {
             double r2 = 0;
-            for (double e2 : orient_miss2) r2 += e2;
+            for (double e2 : w.orient_miss2) r2 += e2;
             for (const Manip* c : manips)
                 if (c->kind == Manip::Kind::Position && c->stiffness <= 0)
                     r2 += (c->target - b.desc.transform * copy_position(b, m.regions[c->region].copy_offset + c->local)).squaredNorm();
@@ -454,11 +503,131 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
         }
     }
     b.last_residual = residual;
-    b.last_boundary_residual = exact ? boundary_residual : (rb > 0 ? (m.boundary_G * q1).norm() : 0.0);
-    b.last_iterations = iterations;
-    b.last_free_dofs = std::max(0, free);
+    b.last_boundary_residual = m.boundary_rank > 0 ? (m.boundary_G * q1).norm() : 0.0;
+    b.last_iterations = w.iterations;
+    b.last_free_dofs = std::max(0, w.free);
     b.last_active = static_cast<int>(manips.size());
     return Status::ok();
+}
+
+Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::Vector3d& gravity_world, double h) {
+    StepWork w;
+    if (auto st = plan_step(b, manips, gravity_world, h, w); !st) return st;
+    return commit_step(b, w);
+}
+
+Eigen::VectorXd q_step_from(const Body& b, const StepWork& w, const Eigen::VectorXd& ql, const Eigen::VectorXd& ul,
+                            const Eigen::VectorXd& u) {
+    const int Q = b.model->total_modes;
+    Eigen::VectorXd q = ql + w.hq * (u.head(Q) - ul.head(Q));
+    if (w.exact)
+        for (const auto& g : b.rigid) {
+            const Eigen::VectorXd delta = w.hq * (u.segment(g.offset, g.k) - ul.segment(g.offset, g.k));
+            advance(g, ql.data() + g.offset, delta.data(), q.data() + g.offset);
+        }
+    return q;
+}
+
+Eigen::MatrixXd point_velocity_rows(const Body& b, const StepWork& w, const std::vector<std::pair<int, double>>& copies) {
+    const Model& m = *b.model;
+    const int Q = m.total_modes;
+    Eigen::MatrixXd rows = Eigen::MatrixXd::Zero(3, w.D);
+    std::vector<Eigen::MatrixXd> N;
+    if (w.exact)
+        for (const auto& g : b.rigid) N.push_back(jacobian(g, w.q1.data() + g.offset));
+    Eigen::MatrixXd r3(3, w.D);
+    Eigen::Vector3d t;
+    for (const auto& [copy, weight] : copies) {
+        if (weight == 0) continue;
+        Manip c;
+        c.kind = Manip::Kind::Position;
+        c.region = m.copy_region[copy];
+        c.local = m.copy_local[copy];
+        c.node = m.regions[c.region].nodes[c.local];
+        manip_rows(b, c, w.q1, r3, t, w.h / w.hq);
+        if (w.exact)
+            for (size_t i = 0; i < b.rigid.size(); ++i) {
+                const auto& g = b.rigid[i];
+                const Eigen::MatrixXd cols = r3.middleCols(g.offset, g.k) * N[i];
+                r3.middleCols(g.offset, g.k) = cols;
+            }
+        rows += weight * r3;
+    }
+    // Displacement over the step per unit u is hq * rows (model space); as a velocity, / h; in the world, Rt.
+    Eigen::MatrixXd out = (w.hq / w.h) * (w.Rt * rows);
+    if (!b.floating) out.conservativeResize(3, Q);
+    return out;
+}
+
+Eigen::Vector3d point_start(const Body& b, const std::vector<std::pair<int, double>>& copies) {
+    Eigen::Vector3d x = Eigen::Vector3d::Zero();
+    for (const auto& [copy, weight] : copies)
+        if (weight != 0) x += weight * copy_position(b, b.q, copy);
+    return b.desc.transform * x;
+}
+
+Eigen::Vector3d point_end(const Body& b, const StepWork& w, const std::vector<std::pair<int, double>>& copies) {
+    const Model& m = *b.model;
+    Eigen::Vector3d x = Eigen::Vector3d::Zero();
+    for (const auto& [copy, weight] : copies)
+        if (weight != 0) x += weight * copy_position(b, w.q1, copy);
+    if (!b.floating) return b.desc.transform * x;
+    // Frame at the end of the step, to first order as in the rows: p + h R V1, R (I + h [W1]x).
+    const int Q = m.total_modes;
+    const Eigen::Vector3d V1 = w.u1.segment<3>(Q), W1 = w.u1.tail<3>();
+    const Eigen::Vector3d r = x - m.frame_com;
+    return b.frame.p + w.Rt * (w.h * V1 + r + w.h * W1.cross(r));
+}
+
+Eigen::MatrixXd constrained_response(const Body& b, const StepWork& w, const Eigen::MatrixXd& Gc) {
+    const Model& m = *b.model;
+    const int Q = m.total_modes, D = static_cast<int>(Gc.cols());
+    const auto& S = b.schur;
+    auto ainv_gt = [&](const Eigen::MatrixXd& G) {
+        Eigen::MatrixXd out(D, G.rows());
+        out.topRows(Q) = S.Ainv.asDiagonal() * G.leftCols(Q).transpose();
+        if (D > Q) {
+            out.middleRows(Q, 3) = G.middleCols(Q, 3).transpose() / m.frame_mass;
+            out.bottomRows(3) = w.Iinv * G.rightCols(3).transpose();
+        }
+        return out;
+    };
+    // The bilateral rows at q1: boundary rows and manipulation rows, rigid columns on SE(3).
+    const int rb = m.boundary_rank, nm = static_cast<int>(w.manips.size());
+    Eigen::MatrixXd G = Eigen::MatrixXd::Zero(rb + 3 * nm, D);
+    Eigen::VectorXd eps = Eigen::VectorXd::Zero(rb + 3 * nm);
+    if (rb > 0) G.block(0, 0, rb, Q) = m.boundary_G;
+    Eigen::MatrixXd r3(3, Q + (b.floating ? 6 : 0));
+    Eigen::Vector3d t;
+    for (int i = 0; i < nm; ++i) {
+        manip_rows(b, *w.manips[i], w.q1, r3, t, w.h / w.hq);
+        G.middleRows(rb + 3 * i, 3) = r3.leftCols(D);
+        if (w.manips[i]->stiffness > 0) eps.segment<3>(rb + 3 * i).setConstant(1.0 / (w.h * w.hq * w.manips[i]->stiffness));
+    }
+    if (w.exact)
+        for (const auto& g : b.rigid) {
+            const Eigen::MatrixXd N = jacobian(g, w.q1.data() + g.offset);
+            const Eigen::MatrixXd cols = G.middleCols(g.offset, g.k) * N;
+            G.middleCols(g.offset, g.k) = cols;
+        }
+    Eigen::MatrixXd Z = ainv_gt(Gc);
+    if (G.rows() == 0) return Z;
+    const Eigen::MatrixXd AG = ainv_gt(G);
+    Eigen::MatrixXd T = G * AG;
+    const double scale = T.diagonal().cwiseAbs().maxCoeff();
+    T.diagonal() += eps;
+    Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod;
+    cod.setThreshold(scale > 0 ? 1e-10 : 1.0);
+    cod.compute(T);
+    Z -= AG * cod.solve(G * Z);
+    return Z;
+}
+
+void apply_velocity_change(const Body& b, StepWork& w, const Eigen::VectorXd& du) {
+    const Eigen::VectorXd u_old = w.u1;
+    w.u1 += du;
+    w.q1 = q_step_from(b, w, w.q1, u_old, w.u1);
+    w.contact = true;
 }
 
 }  // namespace hm::rt

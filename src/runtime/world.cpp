@@ -7,6 +7,7 @@
 
 #include "hybridmodal/cpu_backend.hpp"
 #include "hybridmodal/warping.hpp"
+#include "runtime/contact_solve.hpp"
 #include "hybridmodal/world.hpp"
 #include "runtime/body.hpp"
 
@@ -27,6 +28,17 @@ struct World::Impl {
     std::vector<uint32_t> free_bodies;
     std::vector<ConstraintSlot> constraints;
     std::vector<uint32_t> free_constraints;
+    struct ColliderSlot {
+        std::optional<Collider> c;
+        uint32_t generation = 1;
+    };
+    std::vector<ColliderSlot> colliders;
+    std::vector<uint32_t> free_colliders;
+    Collider* getcol(ColliderId id) {
+        if (id.index == 0 || id.index > colliders.size()) return nullptr;
+        auto& s = colliders[id.index - 1];
+        return (s.c && s.generation == id.generation) ? &*s.c : nullptr;
+    }
     std::unique_ptr<ReconstructionBackend> backend = make_cpu_backend(1);
 
     rt::Body* get(BodyId id) {
@@ -351,34 +363,117 @@ Status World::step(double dt) {
     std::vector<rt::Body*> list;
     for (auto& s : impl_->bodies)
         if (s.body) list.push_back(&*s.body);
-    std::vector<Status> results(list.size());
+    const int n = static_cast<int>(list.size());
+    std::vector<Status> results(n);
+    std::vector<rt::StepWork> works(n);
     const auto g = impl_->desc.gravity;
-    auto run = [&](int b0, int b1) {
+    auto for_all = [&](const std::function<void(int, int)>& run) {
+        if (impl_->desc.parallel_for) {
+            impl_->desc.parallel_for(n, run);
+        } else if (impl_->desc.threads > 1 && n > 1) {
+            const int T = std::min(impl_->desc.threads, n);
+            std::vector<std::thread> pool;
+            const int per = (n + T - 1) / T;
+            for (int t = 1; t < T; ++t) {
+                const int b0 = t * per, b1 = std::min(n, b0 + per);
+                if (b0 < b1) pool.emplace_back(run, b0, b1);
+            }
+            run(0, std::min(n, per));
+            for (auto& th : pool) th.join();
+        } else {
+            run(0, n);
+        }
+    };
+    // 1. Every body's bilateral solve (fortified rows, manipulation constraints).
+    for_all([&](int b0, int b1) {
         for (int i = b0; i < b1; ++i) {
             std::vector<const rt::Manip*> manips;
             for (uint32_t c : list[i]->constraints) manips.push_back(&*impl_->constraints[c].c);
-            results[i] = rt::step_body(*list[i], manips, g, dt);
+            results[i] = rt::plan_step(*list[i], manips, g, dt, works[i]);
             list[i]->forces.clear();
         }
-    };
-    const int n = static_cast<int>(list.size());
-    if (impl_->desc.parallel_for) {
-        impl_->desc.parallel_for(n, run);
-    } else if (impl_->desc.threads > 1 && n > 1) {
-        const int T = std::min(impl_->desc.threads, n);
-        std::vector<std::thread> pool;
-        const int per = (n + T - 1) / T;
-        for (int t = 1; t < T; ++t) {
-            const int b0 = t * per, b1 = std::min(n, b0 + per);
-            if (b0 < b1) pool.emplace_back(run, b0, b1);
-        }
-        run(0, std::min(n, per));
-        for (auto& th : pool) th.join();
-    } else {
-        run(0, n);
-    }
+    });
+    // 2. Contact (colliders, engine contacts, other bodies) on the planned steps.
+    const auto& cs = impl_->desc.contact;
+    bool any_external = false;
+    for (auto* b : list) any_external = any_external || !b->external.empty();
+    std::vector<const Collider*> colliders;
+    for (const auto& c : impl_->colliders)
+        if (c.c) colliders.push_back(&*c.c);
+    bool all_planned = true;
+    for (const auto& r : results) all_planned = all_planned && r.is_ok();
+    if (cs.enabled && all_planned && (!colliders.empty() || any_external || (cs.body_body && n > 1)))
+        rt::solve_contacts(list, works, colliders, cs, g);
+    for (auto* b : list) b->external.clear();
+    // 3. Commit.
+    for_all([&](int b0, int b1) {
+        for (int i = b0; i < b1; ++i)
+            if (results[i]) results[i] = rt::commit_step(*list[i], works[i]);
+    });
     for (const auto& r : results)
         if (!r) return r;
+    return Status::ok();
+}
+
+Result<ColliderId> World::add_collider(const Collider& c) {
+    uint32_t slot;
+    if (!impl_->free_colliders.empty()) {
+        slot = impl_->free_colliders.back();
+        impl_->free_colliders.pop_back();
+    } else {
+        slot = static_cast<uint32_t>(impl_->colliders.size());
+        impl_->colliders.emplace_back();
+    }
+    impl_->colliders[slot].c = c;
+    return ColliderId{slot + 1, impl_->colliders[slot].generation};
+}
+
+Status World::remove_collider(ColliderId id) {
+    if (!impl_->getcol(id)) return Status::error("remove_collider: invalid or stale collider handle");
+    auto& s = impl_->colliders[id.index - 1];
+    s.c.reset();
+    s.generation++;
+    impl_->free_colliders.push_back(id.index - 1);
+    return Status::ok();
+}
+
+bool World::is_valid(ColliderId id) const { return const_cast<Impl&>(*impl_).getcol(id) != nullptr; }
+
+const Collider* World::collider(ColliderId id) const { return const_cast<Impl&>(*impl_).getcol(id); }
+
+Status World::set_collider_pose(ColliderId id, const ColliderPose& pose, const ColliderVelocity& velocity) {
+    Collider* c = impl_->getcol(id);
+    if (!c) return Status::error("set_collider_pose: invalid or stale collider handle");
+    Collider next = *c;  // both or nothing
+    if (auto st = next.set_pose(pose); !st) return Status::error("set_collider_pose: " + st.message());
+    if (auto st = next.set_velocity(velocity); !st) return Status::error("set_collider_pose: " + st.message());
+    *c = std::move(next);
+    return Status::ok();
+}
+
+Status World::set_collider_material(ColliderId id, const ContactMaterial& material) {
+    Collider* c = impl_->getcol(id);
+    if (!c) return Status::error("set_collider_material: invalid or stale collider handle");
+    return c->set_material(material);
+}
+
+Status World::add_contact(BodyId id, const ExternalContact& e) {
+    auto* b = impl_->get(id);
+    if (!b) return Status::error("add_contact: " + bad_body(id));
+    const Model& m = *b->model;
+    if (e.node >= 0) {
+        if (e.node >= static_cast<int>(m.rest_positions.size()))
+            return Status::error("add_contact: node " + std::to_string(e.node) + " out of range (the model has " +
+                                 std::to_string(m.rest_positions.size()) + " nodes)");
+    } else if (e.render_vertex < 0 || e.render_vertex >= static_cast<int>(m.render.embedding.size())) {
+        return Status::error("add_contact: give a node (>= 0) or a render_vertex in [0, " +
+                             std::to_string(m.render.embedding.size()) + ")");
+    }
+    if (!e.normal.allFinite() || !(e.normal.norm() > 1e-12)) return Status::error("add_contact: normal must be finite and non-zero");
+    if (!std::isfinite(e.depth)) return Status::error("add_contact: depth must be finite");
+    if (!e.other_velocity.allFinite()) return Status::error("add_contact: other_velocity must be finite");
+    if (auto st = validate_contact_material({e.friction, e.restitution}, "add_contact"); !st) return st;
+    b->external.push_back(e);
     return Status::ok();
 }
 
@@ -482,6 +577,8 @@ Result<BodyStats> World::stats(BodyId id) const {
     s.constraint_residual = b->last_residual;
     s.constraint_iterations = b->last_iterations;
     s.boundary_residual = b->last_boundary_residual;
+    s.contacts = b->last_contacts;
+    s.max_penetration = b->last_penetration;
     s.active_constraints = static_cast<int>(b->constraints.size());
     s.free_dofs = b->last_free_dofs ? b->last_free_dofs : m.free_dofs();
     return s;

@@ -1,0 +1,20 @@
+// Contact between planned bodies, colliders, engine contacts and each other (docs/CONTACT.md).
+// Internal to the runtime: World::step plans every body (the bilateral solve), calls
+// solve_contacts, then commits.
+#pragma once
+#include <vector>
+
+#include "hybridmodal/colliders.hpp"
+#include "runtime/body.hpp"
+
+namespace hm::rt {
+
+/// Finds the contacts of this step (swept, speculative) and solves them with projected
+/// Gauss-Seidel on the constrained responses of the bodies (velocity changes that keep each
+/// body's fortified rows and manipulation constraints): unilateral normal impulses, Coulomb
+/// friction (circular cone), restitution on impact. Changes works[i].u1 / q1 of bodies in contact.
+void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& works,
+                    const std::vector<const Collider*>& colliders, const ContactSettings& settings,
+                    const Eigen::Vector3d& gravity);
+
+}  // namespace hm::rt

@@ -1,0 +1,83 @@
+// Contact and exact rigid kinematics on the Vulkan backend: both run on the CPU reduced state,
+// so the trajectories are the same; the shaders reconstruct the exact rigid motion from the
+// equivalent coordinates (docs/RUNTIME.md) as the CPU backend does.
+#include <doctest/doctest.h>
+
+#include <cstdlib>
+
+#include "hybridmodal/vulkan_backend.hpp"
+#include "test_util.hpp"
+
+namespace {
+
+std::unique_ptr<hm::VulkanBackend> vulkan_or_skip() {
+    hm::VulkanBackendDesc desc;
+    desc.validation = true;
+    auto r = hm::make_vulkan_backend(desc);
+    if (!r) {
+        const char* e = std::getenv("HM_ALLOW_NO_VULKAN");
+        if (e && std::string(e) == "1") return nullptr;
+        FAIL("no usable Vulkan device: " << r.message() << " (set HM_ALLOW_NO_VULKAN=1 to skip)");
+    }
+    return std::move(r.value());
+}
+
+}  // namespace
+
+TEST_CASE("vulkan: a soft body with a rigid core dropped on the ground, its core turned: same as the CPU backend") {
+    auto vk = vulkan_or_skip();
+    if (!vk) return;
+    const auto mesh = hmtest::box_mesh(8, 4, 4, 0.4, 0.2, 0.2);
+    auto s = hmtest::one_region_scene(2e5, 0.35, 1000, 16);
+    s.materials["bone"] = hm::Material{0, 0, 2000};
+    hm::RegionDesc core;
+    core.name = "core";
+    core.kind = hm::RegionKind::Rigid;
+    core.material = "bone";
+    core.select.type = hm::RegionSelect::Type::Box;
+    core.select.box = {{0.1, 0.05, 0.05}, {0.3, 0.15, 0.15}};
+    s.regions.push_back(core);
+    const auto model = hmtest::share(hm::bake(mesh, nullptr, s));
+    int rigid = -1;
+    for (size_t r = 0; r < model->regions.size(); ++r)
+        if (model->regions[r].kind == hm::RegionKind::Rigid) rigid = static_cast<int>(r);
+    REQUIRE(rigid >= 0);
+    auto run = [&](std::unique_ptr<hm::ReconstructionBackend> backend, std::vector<std::vector<float>>& frames,
+                   Eigen::VectorXd& q_end) {
+        hm::World world(hm::WorldDesc{Eigen::Vector3d(0, -9.81, 0), nullptr, 1});
+        if (backend) world.set_backend(std::move(backend));
+        auto ground = hm::Collider::plane(Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitY(), {0.6, 0.2});
+        REQUIRE(ground.is_ok());
+        REQUIRE(world.add_collider(*ground).is_ok());
+        hm::BodyDesc bd;
+        bd.transform.translation() = Eigen::Vector3d(0, 0.2, 0);
+        bd.angular_velocity = Eigen::Vector3d(0.5, 1.0, 2.0);
+        auto body = world.create_body(model, bd);
+        REQUIRE(body.is_ok());
+        for (int step = 1; step <= 240; ++step) {
+            REQUIRE(world.step(0.005).is_ok());
+            if (step % 40 == 0) {
+                hm::HostVertices hv;
+                REQUIRE(world.render_vertices(*body, hv).is_ok());
+                frames.push_back(hv.positions);
+            }
+        }
+        Eigen::VectorXd v;
+        REQUIRE(world.get_state(*body, q_end, v).is_ok());
+        CHECK(world.stats(*body)->contacts > 0);
+    };
+    std::vector<std::vector<float>> cpu, gpu;
+    Eigen::VectorXd q_cpu, q_gpu;
+    run(nullptr, cpu, q_cpu);
+    run(std::move(vk), gpu, q_gpu);
+    REQUIRE(cpu.size() == gpu.size());
+    // The step runs on the CPU whatever the backend: bit-identical states.
+    CHECK((q_cpu - q_gpu).cwiseAbs().maxCoeff() == 0.0);
+    double worst = 0;
+    for (size_t f = 0; f < cpu.size(); ++f) {
+        REQUIRE(cpu[f].size() == gpu[f].size());
+        for (size_t i = 0; i < cpu[f].size(); ++i) worst = std::max(worst, double(std::abs(cpu[f][i] - gpu[f][i])));
+    }
+    MESSAGE("contact + exact rigid core, CPU vs Vulkan render positions: worst " << worst / model->bbox_diagonal << " of the diagonal");
+    CHECK(worst < 2e-6 * model->bbox_diagonal);
+}
