@@ -8,7 +8,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <optional>
 
 namespace hm::cli {
 namespace {
@@ -144,33 +143,9 @@ Result<std::unique_ptr<RenderSession>> RenderSession::create(const RenderSession
 
     // ---- colliders: the ground grid on an upward plane, meshes for the others
     {
-        const Eigen::Vector3f focus = 0.5f * (lo + hi);
-        const float half = 2.f * std::max(1e-3f, (hi - lo).maxCoeff());
-        bool ground_set = false;
-        for (size_t i = 0; i < s->scene_.colliders.size(); ++i) {
-            const ColliderDesc& d = s->scene_.colliders[i];
-            auto c = make_collider(d);  // errors start with the collider's JSON path
-            if (!c) return c.status();
-            if (auto gy = render::horizontal_ground(*c); gy && !ground_set) {
-                s->renderer_->style().ground_height = *gy;
-                ground_set = true;
-                continue;
-            }
-            std::optional<SurfaceMesh> surface;
-            if (c->type() == ColliderType::Mesh) {
-                auto sm = read_surface(d.path);
-                if (!sm) return Status::error(d.where + ": " + sm.message());
-                surface = std::move(sm.value());
-            }
-            auto cm = render::collider_mesh(*c, surface ? &*surface : nullptr, focus, half);
-            if (!cm) return Status::error(d.where + ": " + cm.message());
-            const int slot = kColliderSlot + static_cast<int>(i);
-            if (auto st = s->renderer_->set_mesh(slot, cm->triangles, render::collider_tint(cm->positions.size() / 3),
-                                                 render::MeshShading::Flat);
-                !st)
-                return st;
-            s->colliders_.push_back({slot, std::move(cm->positions)});
-        }
+        auto dc = render::add_collider_meshes(*s->renderer_, s->scene_.colliders, lo, hi, kColliderSlot);
+        if (!dc) return dc.status();
+        s->colliders_ = std::move(dc.value());
     }
 
     s->world_ = std::make_unique<World>(wd);

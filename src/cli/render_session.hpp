@@ -32,6 +32,7 @@
 #include "cli/scene_actions.hpp"
 #include "hybridmodal/hybridmodal.hpp"
 #include "hybridmodal/vulkan_backend.hpp"
+#include "render/collider_mesh.hpp"
 #include "render/scene_renderer.hpp"
 
 namespace hm::cli {
@@ -97,11 +98,7 @@ private:
     int frame_ = 0;
     std::vector<HostVertices> host_;  ///< CPU path: per body
     static constexpr int kColliderSlot = 1 << 20;  ///< mesh slot of collider 0 (bodies use 0..n-1)
-    struct DrawnCollider {
-        int slot = 0;
-        std::vector<float> positions;  ///< world [m], 3 floats per vertex
-    };
-    std::vector<DrawnCollider> colliders_;
+    std::vector<render::DrawnCollider> colliders_;
     std::vector<Eigen::Vector3d> nodes_;
 };
 

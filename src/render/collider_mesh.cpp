@@ -1,6 +1,9 @@
 // Triangle meshes of colliders for drawing (see collider_mesh.hpp).
 #include "render/collider_mesh.hpp"
 
+#include "render/scene_renderer.hpp"
+
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -145,6 +148,39 @@ std::vector<float> collider_tint(size_t vertices) {
         t[3 * i + 2] = 0.58f;
     }
     return t;
+}
+
+Result<std::vector<DrawnCollider>> add_collider_meshes(SceneRenderer& renderer, const std::vector<ColliderDesc>& colliders,
+                                                       const Eigen::Vector3f& lo, const Eigen::Vector3f& hi,
+                                                       int first_slot) {
+    std::vector<DrawnCollider> out;
+    const Eigen::Vector3f focus = 0.5f * (lo + hi);
+    const float half = 2.f * std::max(1e-3f, (hi - lo).maxCoeff());
+    bool ground_set = false;
+    for (size_t i = 0; i < colliders.size(); ++i) {
+        const ColliderDesc& d = colliders[i];
+        const std::string where = d.where.empty() ? "colliders[" + std::to_string(i) + "]" : d.where;
+        auto c = make_collider(d);  // its errors start with d.where when set
+        if (!c) return Status::error(d.where.empty() ? where + ": " + c.message() : c.message());
+        if (auto gy = horizontal_ground(*c); gy && !ground_set) {
+            renderer.style().ground_height = *gy;
+            ground_set = true;
+            continue;
+        }
+        std::optional<SurfaceMesh> surface;
+        if (c->type() == ColliderType::Mesh) {
+            auto sm = read_surface(d.path);
+            if (!sm) return Status::error(where + ": " + sm.message());
+            surface = std::move(sm.value());
+        }
+        auto cm = collider_mesh(*c, surface ? &*surface : nullptr, focus, half);
+        if (!cm) return Status::error(where + ": " + cm.message());
+        const int slot = first_slot + static_cast<int>(i);
+        if (auto st = renderer.set_mesh(slot, cm->triangles, collider_tint(cm->positions.size() / 3), MeshShading::Flat); !st)
+            return Status::error(where + ": " + st.message());
+        out.push_back({slot, std::move(cm->positions)});
+    }
+    return out;
 }
 
 }  // namespace hm::render

@@ -21,6 +21,7 @@
 
 #include "hybridmodal/colliders.hpp"
 #include "hybridmodal/mesh.hpp"
+#include "hybridmodal/scene.hpp"
 #include "hybridmodal/status.hpp"
 
 namespace hm::render {
@@ -42,5 +43,23 @@ std::optional<float> horizontal_ground(const Collider& c);
 
 /// Flat grey tint for a collider mesh with `vertices` vertices (3 floats each).
 std::vector<float> collider_tint(size_t vertices);
+
+class SceneRenderer;
+
+/// A collider mesh given to a renderer: its slot and world positions (upload them with
+/// set_vertices_host(slot, positions, {}) every frame; the colliders do not move).
+struct DrawnCollider {
+    int slot = 0;
+    std::vector<float> positions;  ///< world [m], 3 floats per vertex
+};
+
+/// The scene's colliders in `renderer` (what `render` and `view` show): the first plane facing
+/// up sets the style's ground height (the grid is drawn there); every other collider becomes
+/// a flat grey mesh in slot first_slot + i (i: its index in `colliders`); planes as squares
+/// of side 4 * the largest side of [lo, hi], centred near its centre. Mesh colliders are read
+/// from their files. Errors start with the collider's JSON path (ColliderDesc::where).
+Result<std::vector<DrawnCollider>> add_collider_meshes(SceneRenderer& renderer, const std::vector<ColliderDesc>& colliders,
+                                                       const Eigen::Vector3f& lo, const Eigen::Vector3f& hi,
+                                                       int first_slot);
 
 }  // namespace hm::render

@@ -23,18 +23,32 @@ ViewerApp::~ViewerApp() { shutdown(); }
 
 Status ViewerApp::set_mesh_from_model() {
     const Model& m = *sim->model();
-    if (auto st = renderer->set_mesh(0, m.render.triangles, render::render_vertex_tint(m), render::default_shading(m)); !st)
-        return st;
+    // Slot 0: the body; slots 1..: the other instances (the same model).
+    const int bodies = 1 + static_cast<int>(sim->other_bodies().size());
+    for (int b = 0; b < bodies; ++b)
+        if (auto st = renderer->set_mesh(b, m.render.triangles, render::render_vertex_tint(m), render::default_shading(m));
+            !st)
+            return st;
+    other_host_vertices.resize(sim->other_bodies().size());
     Eigen::Vector3f lo = Eigen::Vector3f::Constant(1e30f), hi = Eigen::Vector3f::Constant(-1e30f);
     std::vector<Eigen::Vector3d> x;
-    sim->world().node_positions(sim->body(), x);
-    for (const auto& p : x) {
-        lo = lo.cwiseMin(p.cast<float>());
-        hi = hi.cwiseMax(p.cast<float>());
+    std::vector<BodyId> all{sim->body()};
+    all.insert(all.end(), sim->other_bodies().begin(), sim->other_bodies().end());
+    for (const BodyId b : all) {
+        sim->world().node_positions(b, x);
+        for (const auto& p : x) {
+            lo = lo.cwiseMin(p.cast<float>());
+            hi = hi.cwiseMax(p.cast<float>());
+        }
     }
     // The ground: an anchored body swings below its rest shape (it hangs, it is dragged
     // down), so its ground lies well below (0.8 of the size); a free body's just under it.
     renderer->set_style(render::style_for_bounds(lo, hi, m.floating ? 0.02f : 0.8f));
+    // Colliders: the first upward plane carries the ground grid, the others are meshes.
+    for (const auto& c : drawn_colliders) renderer->remove_mesh(c.slot);
+    auto dc = render::add_collider_meshes(*renderer, sim->scene().colliders, lo, hi, kColliderSlot);
+    if (!dc) return dc.status();
+    drawn_colliders = std::move(dc.value());
     return Status::ok();
 }
 
@@ -223,13 +237,23 @@ Status ViewerApp::draw_frame() {
         } else {
             ctx->wait_idle();  // no timeline semaphores: the host waits for the frames in flight
         }
-        if (auto st = sim->world().reconstruct_model_batch(sim->model(), ReconstructTarget::Render, nullptr); !st) return st;
-        auto ob = vk_backend->output_buffers(*sim->model(), ReconstructTarget::Render);
-        if (!ob) return ob.status();
-        if (auto st = renderer->set_vertices_device(0, reinterpret_cast<VkBuffer>(ob->positions),
-                                                    reinterpret_cast<VkBuffer>(ob->normals), 0);
+        if (auto st = sim->world().reconstruct_model_batch(sim->model(), ReconstructTarget::Render, nullptr, &batch_order);
             !st)
             return st;
+        auto ob = vk_backend->output_buffers(*sim->model(), ReconstructTarget::Render);
+        if (!ob) return ob.status();
+        // Slot b draws body b (0: the body, 1..: the other instances): its range of the batch.
+        const auto& others = sim->other_bodies();
+        for (size_t b = 0; b <= others.size(); ++b) {
+            const BodyId id = b == 0 ? sim->body() : others[b - 1];
+            const auto it = std::find(batch_order.begin(), batch_order.end(), id);
+            if (it == batch_order.end()) return Status::error("view: a body is missing from the reconstruct batch");
+            const VkDeviceSize offset = VkDeviceSize(it - batch_order.begin()) * VkDeviceSize(ob->vertices) * 12;
+            if (auto st = renderer->set_vertices_device(static_cast<int>(b), reinterpret_cast<VkBuffer>(ob->positions),
+                                                        reinterpret_cast<VkBuffer>(ob->normals), offset);
+                !st)
+                return st;
+        }
         if (ob->timeline_semaphore) {
             compute_sem = reinterpret_cast<VkSemaphore>(ob->timeline_semaphore);
             compute_value = ob->timeline_value;
@@ -240,7 +264,17 @@ Status ViewerApp::draw_frame() {
     } else {
         if (auto st = sim->world().render_vertices(sim->body(), host_vertices); !st) return st;
         if (auto st = renderer->set_vertices_host(0, host_vertices.positions, host_vertices.normals); !st) return st;
+        const auto& others = sim->other_bodies();
+        for (size_t b = 0; b < others.size(); ++b) {
+            if (auto st = sim->world().render_vertices(others[b], other_host_vertices[b]); !st) return st;
+            if (auto st = renderer->set_vertices_host(static_cast<int>(b + 1), other_host_vertices[b].positions,
+                                                      other_host_vertices[b].normals);
+                !st)
+                return st;
+        }
     }
+    for (const auto& c : drawn_colliders)
+        if (auto st = renderer->set_vertices_host(c.slot, c.positions, {}); !st) return st;
     const double recon_ms = ms_between(t_recon, Clock::now());
     ema(timing.recon_ms, recon_ms);
     timing.sum_recon += recon_ms;

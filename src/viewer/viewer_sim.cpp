@@ -5,7 +5,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <iostream>
 
 namespace hm::viewer {
 namespace {
@@ -52,7 +51,7 @@ Result<std::unique_ptr<ViewerSim>> ViewerSim::create(const std::string& scene_pa
     }
     WorldDesc wd;
     wd.gravity = s->scene_.simulation.gravity;
-    wd.threads = 1;  // one body: nothing to run in parallel
+    wd.threads = s->scene_.instances.size() > 1 ? 2 : 1;  // one body: nothing to run in parallel
     s->world_ = World(wd);
     if (backend) s->world_.set_backend(std::move(backend));
     // The scene's colliders (kinematic, static here). Errors name the collider's JSON path.
@@ -61,12 +60,10 @@ Result<std::unique_ptr<ViewerSim>> ViewerSim::create(const std::string& scene_pa
         if (!c) return c.status();
         if (auto id = s->world_.add_collider(*c); !id) return Status::error(cd.where + ": " + id.message());
     }
-    // The viewer drives and draws one body: the first instance (scene.initial mirrors it).
-    if (s->scene_.instances.size() > 1)
-        std::cerr << "hybridmodal view: note: " << s->scene_.path << " has " << s->scene_.instances.size()
-                  << " instances; the viewer simulates and shows the first only (use `render` or `simulate` for all)\n";
     s->warping_ = s->scene_.simulation.warping;
+    // Body 0 is the first instance (scene.initial mirrors it); the others follow it.
     if (auto st = s->create_body(std::nullopt); !st) return st;
+    if (auto st = s->create_other_bodies({}); !st) return st;
     if (auto st = s->start_actions(); !st) return st;
     return s;
 }
@@ -109,6 +106,48 @@ Status ViewerSim::create_body(const std::optional<FrameState>& keep) {
     body_ = *b;
     desc_ = bd;
     return Status::ok();
+}
+
+Status ViewerSim::create_other_bodies(const std::vector<std::optional<FrameState>>& keep) {
+    const Model& m = *model_;
+    const SimulationDesc& sim = scene_.simulation;
+    for (size_t i = 1; i < scene_.instances.size(); ++i) {
+        const auto& in = scene_.instances[i];
+        BodyDesc bd;
+        bd.integrator = sim.integrator;
+        bd.alpha = sim.alpha;
+        bd.beta = sim.beta;
+        bd.warping = warping_;
+        bd.rigid_kinematics = sim.rigid_kinematics;
+        bd.contact_samples = sim.contact_samples;
+        const std::optional<FrameState>* k = i - 1 < keep.size() ? &keep[i - 1] : nullptr;
+        if (k && *k && (*k)->floating && m.floating) {
+            const Eigen::Matrix3d R = (*k)->orientation.toRotationMatrix();
+            bd.transform.linear() = R;
+            bd.transform.translation() = (*k)->position - R * m.frame_com;
+            bd.linear_velocity = (*k)->velocity;
+            bd.angular_velocity = (*k)->angular_velocity;
+        } else {
+            const Eigen::Matrix3d R = rot(in.rotation);
+            const Eigen::Vector3d target = in.position ? *in.position : m.frame_com;
+            bd.transform.linear() = R;
+            bd.transform.translation() = target - R * m.frame_com;
+            if (m.floating) {
+                bd.linear_velocity = in.velocity;
+                bd.angular_velocity = in.angular_velocity;
+            }
+        }
+        auto b = world_.create_body(model_, bd);
+        if (!b) return Status::error(scene_.path + ": instances[" + std::to_string(i) + "]: " + b.message());
+        others_.push_back(*b);
+    }
+    return Status::ok();
+}
+
+void ViewerSim::destroy_other_bodies() {
+    for (const BodyId b : others_)
+        if (world_.is_valid(b)) world_.destroy_body(b);
+    others_.clear();
 }
 
 Status ViewerSim::start_actions() {
@@ -187,14 +226,17 @@ Status ViewerSim::reset() {
     end_manipulation();
     stop_actions();
     if (auto st = world_.destroy_body(body_); !st) return st;
+    destroy_other_bodies();
     time_ = action_time_ = 0;
     if (auto st = create_body(std::nullopt); !st) return st;
+    if (auto st = create_other_bodies({}); !st) return st;
     return start_actions();
 }
 
 void ViewerSim::set_warping(bool on) {
     warping_ = on;
     world_.set_warping(body_, on);
+    for (const BodyId b : others_) world_.set_warping(b, on);
 }
 
 bool ViewerSim::anchored(int node) const {
@@ -344,6 +386,11 @@ Result<bool> ViewerSim::poll_rebake(const std::function<void(const ModelPtr&)>& 
     // Keep the floating frame; the modal state of the new basis starts at rest.
     std::optional<FrameState> keep;
     if (auto fr = world_.frame(body_)) keep = *fr;
+    std::vector<std::optional<FrameState>> keep_others;
+    for (const BodyId b : others_) {
+        auto fr = world_.frame(b);
+        keep_others.push_back(fr ? std::optional<FrameState>(*fr) : std::nullopt);
+    }
     const int node = drag_node_, region = twist_region_;
     const bool soft = drag_soft_;
     const Eigen::Vector3d target = drag_target_, tstart = twist_start_, ttarget = twist_target_;
@@ -352,9 +399,11 @@ Result<bool> ViewerSim::poll_rebake(const std::function<void(const ModelPtr&)>& 
     stop_actions();
     if (before_swap) before_swap(model_);
     world_.destroy_body(body_);
+    destroy_other_bodies();
     model_ = std::make_shared<const Model>(std::move(r.value()));
     scene_ = pending_scene_;
     if (auto st = create_body(keep); !st) return st;
+    if (auto st = create_other_bodies(keep_others); !st) return st;
     if (actions)
         if (auto st = start_actions(); !st) return st;
     if (node >= 0) {

@@ -1,5 +1,6 @@
-// hybridmodal viewer — the simulation side: the scene's body (its first instance; the
-// scene's colliders are in the world too) in an hm::World,
+// hybridmodal viewer — the simulation side: the scene's bodies (one per instance; the
+// first is the one the actions and the user drive, the others move under gravity and
+// contact) and the scene's colliders in an hm::World,
 // the scene's actions (as `simulate` plays them), the user's drag / twist
 // constraints, reset, and live mode-count changes (a rebake in a background
 // thread, then the body is swapped keeping its floating frame).
@@ -82,6 +83,8 @@ public:
     // ---- access ---------------------------------------------------------------------------
     World& world() { return world_; }
     [[nodiscard]] BodyId body() const { return body_; }
+    /// The other instances' bodies (instances[1..], in order); empty for a one-body scene.
+    [[nodiscard]] const std::vector<BodyId>& other_bodies() const { return others_; }
     [[nodiscard]] const ModelPtr& model() const { return model_; }
     [[nodiscard]] const SceneDesc& scene() const { return scene_; }
     /// Modes of the deformable regions (sum), and all reduced coordinates.
@@ -93,6 +96,9 @@ public:
 private:
     ViewerSim() = default;
     Status create_body(const std::optional<FrameState>& keep);
+    /// Bodies of instances[1..]; `keep` (one per body, may be empty): their floating frames.
+    Status create_other_bodies(const std::vector<std::optional<FrameState>>& keep);
+    void destroy_other_bodies();
     Status start_actions();
     void stop_actions();
     Status add_drag_constraint();
@@ -104,6 +110,7 @@ private:
     ModelPtr model_;
     BodyId body_;
     BodyDesc desc_;
+    std::vector<BodyId> others_;
     bool warping_ = true;
     double time_ = 0, action_time_ = 0;
 

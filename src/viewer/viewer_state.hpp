@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "render/collider_mesh.hpp"
 #include "viewer/orbit_camera.hpp"
 #include "viewer/screenshot.hpp"
 #include "viewer/text_overlay.hpp"
@@ -81,6 +82,12 @@ public:
     TextOverlay overlay;
     Timings timing;
     HostVertices host_vertices;
+    // The other instances' bodies: mesh slot 1 + i draws sim->other_bodies()[i].
+    std::vector<HostVertices> other_host_vertices;  ///< CPU path
+    std::vector<BodyId> batch_order;                ///< Vulkan path: body of each batch output range
+    // Colliders drawn as meshes (render/collider_mesh; an upward plane is the ground grid).
+    static constexpr int kColliderSlot = 1 << 20;
+    std::vector<render::DrawnCollider> drawn_colliders;
 
     // interaction
     enum class Mouse { None, Orbit, Pan, Drag, Twist } mouse = Mouse::None;
