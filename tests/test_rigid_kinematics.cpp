@@ -382,3 +382,52 @@ TEST_CASE("rigid kinematics: a rigid part turned past 2 pi stays rigid, and turn
     CHECK(worst < 1e-12);
     CHECK(back < 1e-4 * model->bbox_diagonal);
 }
+
+TEST_CASE("rigid kinematics: a rigid end driven to exactly 2 pi and held under gravity stays on target, energy bounded") {
+    // Rotation vectors are singular at |theta| = 2 pi: a small turn across the axis there makes
+    // the principal vector jump by 2 pi. Before the singular band (RigidMap::linear_now) this case
+    // jumped at the end of the ramp (residual 2 pi) and its energy grew 10^4-fold in 0.8 s.
+    const auto mesh = hmtest::box_mesh(8, 2, 2, 1.0, 0.2, 0.2);
+    auto s = hmtest::one_region_scene(1e6, 0.45, 1000, 20);
+    s.materials["hard"] = hm::Material{1e6, 0.3, 1000};
+    hm::RegionDesc rig;
+    rig.name = "tip";
+    rig.kind = hm::RegionKind::Rigid;
+    rig.material = "hard";
+    rig.select.type = hm::RegionSelect::Type::Box;
+    rig.select.box = {{0.875 - 1e-9, -1, -1}, {9, 1, 1}};
+    s.regions.push_back(rig);
+    s.anchors.push_back({{-0.01, -1, -1}, {0.01, 1, 1}});
+    const auto model = hmtest::share(hm::bake(mesh, nullptr, s));
+    const int tip = region_index(*model, "tip");
+    for (double twist : {2 * M_PI, 4 * M_PI}) {
+        hm::World w;
+        auto b = w.create_body(model);
+        REQUIRE(b.is_ok());
+        auto c = w.add_region_orientation_constraint(*b, tip, Eigen::Vector3d::Zero());
+        REQUIRE(c.is_ok());
+        int node = 0;
+        for (size_t i = 0; i < model->rest_positions.size(); ++i)
+            if ((model->rest_positions[i] - Eigen::Vector3d(1, 0.1, 0.1)).norm() < (model->rest_positions[node] - Eigen::Vector3d(1, 0.1, 0.1)).norm())
+                node = static_cast<int>(i);
+        auto pc = w.add_position_constraint(*b, node, model->rest_positions[node]);
+        REQUIRE(pc.is_ok());
+        const Eigen::Vector3d centroid(0.9375, 0.1, 0.1);
+        double e_at_end = 0, e_max = 0, worst_res = 0;
+        for (int st = 1; st <= 200; ++st) {
+            const double th = twist * std::min(1.0, st * 0.01 / 1.2);
+            REQUIRE(w.set_constraint_target(*c, Eigen::Vector3d(th, 0, 0)).is_ok());
+            const Eigen::Matrix3d R = Eigen::AngleAxisd(th, Eigen::Vector3d::UnitX()).toRotationMatrix();
+            REQUIRE(w.set_constraint_target(*pc, centroid + R * (model->rest_positions[node] - centroid)).is_ok());
+            REQUIRE(w.step(0.01).is_ok());
+            auto S = w.stats(*b);
+            const double e = S->kinetic_energy + S->elastic_energy;
+            if (st == 120) e_at_end = e;
+            if (st >= 120) e_max = std::max(e_max, e), worst_res = std::max(worst_res, S->constraint_residual);
+        }
+        MESSAGE("held at " << twist / M_PI << " pi: worst residual " << worst_res << ", energy at the end of the ramp " << e_at_end
+                           << " J, largest after " << e_max << " J");
+        CHECK(worst_res < 1e-5);
+        CHECK(e_max <= 1.01 * e_at_end);
+    }
+}

@@ -117,6 +117,10 @@ RigidPose pose_of(const RigidMap& g, const double* qr) {
 }
 
 void advance(const RigidMap& g, const double* qr0, const double* delta, double* qr1) {
+    if (g.linear_now) {
+        for (int j = 0; j < g.k; ++j) qr1[j] = qr0[j] + delta[j];
+        return;
+    }
     const RigidPose p0 = pose_of(g, qr0);
     const Eigen::Matrix<double, 6, 1> xi = g.L * Eigen::Map<const Eigen::VectorXd>(delta, g.k);
     const Eigen::Vector3d dV = xi.head<3>(), dw = xi.tail<3>();
@@ -126,6 +130,7 @@ void advance(const RigidMap& g, const double* qr0, const double* delta, double* 
 }
 
 Eigen::MatrixXd jacobian(const RigidMap& g, const double* qr) {
+    if (g.linear_now) return Eigen::MatrixXd::Identity(g.k, g.k);
     const Eigen::Map<const Eigen::VectorXd> q(qr, g.k);
     const Eigen::Matrix<double, 6, 1> tt = g.L * q;
     const Eigen::Vector3d theta = tt.tail<3>(), tq = tt.head<3>();
@@ -141,12 +146,31 @@ Eigen::MatrixXd jacobian(const RigidMap& g, const double* qr) {
 }
 
 Eigen::VectorXd gyroscopic_force(const RigidMap& g, const double* vr) {
+    if (g.linear_now) return Eigen::VectorXd::Zero(g.k);
     const Eigen::Matrix<double, 6, 1> xi = g.L * Eigen::Map<const Eigen::VectorXd>(vr, g.k);
     const Eigen::Vector3d V = xi.head<3>(), w = xi.tail<3>();
     Eigen::Matrix<double, 6, 1> F;
     F.head<3>() = -g.mass * w.cross(V);
     F.tail<3>() = -w.cross(g.J * w);
     return g.L.transpose() * F;
+}
+
+bool update_singular_band(RigidMap& g, const double* qr, double* vr) {
+    if (!g.tied) return false;
+    const double t = (g.L.bottomRows(3) * Eigen::Map<const Eigen::VectorXd>(qr, g.k)).norm();
+    const double n = std::round(t / kTwoPi);
+    const double off = std::abs(t - kTwoPi * n);
+    // Enter inside the band, leave a little outside it (no chattering at the edge).
+    const bool in = n >= 1 && off < (g.linear_now ? kSingularBand + 0.05 : kSingularBand);
+    if (in == g.linear_now) return false;
+    RigidMap exact = g;
+    exact.linear_now = false;
+    const Eigen::MatrixXd N = jacobian(exact, qr);  // dq = N d(twist)
+    Eigen::Map<Eigen::VectorXd> v(vr, g.k);
+    if (in) v = N * v;                          // twist -> dq/dt
+    else v = N.partialPivLu().solve(Eigen::VectorXd(v));  // dq/dt -> twist
+    g.linear_now = in;
+    return true;
 }
 
 }  // namespace hm::rt

@@ -41,7 +41,18 @@ struct RigidMap {
     Eigen::Matrix<double, Eigen::Dynamic, 6> Lp;   ///< left inverse of L (k x 6)
     double mass = 0;                               ///< [kg]
     Eigen::Matrix3d J = Eigen::Matrix3d::Zero();   ///< inertia about c0, body axes [kg m^2]
+    /// Per body: the part is within kSingularBand of |theta| = 2 pi n (n >= 1), where rotation
+    /// vectors are singular (a small turn across the axis makes theta jump by 2 pi). There it
+    /// moves with the paper's linear coordinates (velocity = dq/dt, advance linear, N = I, no
+    /// Euler-Poincare term) until it leaves the band; the velocity is converted at both edges.
+    bool linear_now = false;
 };
+
+/// Half-width [rad] of the band around |theta| = 2 pi n (n >= 1) of RigidMap::linear_now.
+inline constexpr double kSingularBand = 0.7853981633974483;
+/// Updates g.linear_now from the coordinates qr and converts the velocity vr (k) between the
+/// body twist and dq/dt when it changes (tied parts only). Returns true when it changed.
+bool update_singular_band(RigidMap& g, const double* qr, double* vr);
 
 /// Damping of W(theta)^-1 near |theta| = 2 pi n (n >= 1), where W is singular: the
 /// smallest singular value below which the inverse is damped (see warp_inverse).

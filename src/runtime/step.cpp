@@ -179,6 +179,8 @@ Status plan_step(Body& b, const std::vector<const Manip*>& manips, const Eigen::
     // Exact rigid kinematics (rigid_kinematics.hpp): rigid regions' velocities are body
     // twists, their coordinates follow the pose nonlinearly, and the rows are corrected.
     const bool exact = b.desc.warping && b.desc.rigid_kinematics == RigidKinematics::Exact && !b.rigid.empty();
+    if (exact)
+        for (auto& g : b.rigid) update_singular_band(g, b.q.data() + g.offset, b.v.data() + g.offset);
     Eigen::VectorXd f = reduced_force(b, g_model, acc, om);
     if (exact)
         for (const auto& g : b.rigid) f.segment(g.offset, g.k) += gyroscopic_force(g, b.v.data() + g.offset);
