@@ -24,7 +24,7 @@ namespace hm::cli {
 namespace {
 
 struct SimArgs {
-    std::string scene, model, out, obj_dir, integrator, backend = "cpu";
+    std::string scene, model, out, obj_dir, integrator, backend = "cpu", rigid_kinematics;
     int frames = 100, every = 0;
     double dt = 0;
     bool no_warp = false;
@@ -76,6 +76,13 @@ int run_simulate(const SimArgs& a) {
         }
     }
     if (a.no_warp) sim.warping = false;
+    if (!a.rigid_kinematics.empty()) {
+        if (a.rigid_kinematics != "exact" && a.rigid_kinematics != "warped") {
+            std::cerr << "hybridmodal simulate: --rigid-kinematics must be exact or warped\n";
+            return 2;
+        }
+        sim.rigid_kinematics = a.rigid_kinematics == "exact" ? RigidKinematics::Exact : RigidKinematics::Warped;
+    }
     WorldDesc wd;
     wd.gravity = sim.gravity;
     World world(wd);
@@ -321,6 +328,7 @@ void add_simulate(CLI::App& app, int& rc) {
     c->add_option("--dt", a->dt, "time step [s] (default: the scene's)");
     c->add_option("--integrator", a->integrator, "backward_euler | newmark");
     c->add_flag("--no-warp", a->no_warp, "pure linear modal dynamics");
+    c->add_option("--rigid-kinematics", a->rigid_kinematics, "exact (default) | warped (the paper's warped rigid modes)");
     c->add_option("--out", a->out, "trajectory JSON (world positions of the input nodes)");
     c->add_option("--every", a->every, "also record every Nth frame in --out");
     c->add_option("--obj-dir", a->obj_dir, "write the render mesh per frame as OBJ");
