@@ -11,6 +11,8 @@
 // static friction holds). Impulses only remove relative velocity: contact adds no energy.
 #include "runtime/contact_solve.hpp"
 
+#include "hybridmodal/cpu_backend.hpp"
+
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
@@ -126,7 +128,27 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
         if (!colliders.empty() || (s.body_body && nb > 1)) {
             if (b.contact_samples.empty()) b.contact_samples = samples(b);
             sample[i] = b.contact_samples;
-            for (const auto& p : sample[i]) x0[i].push_back(point_start(b, p)), x1[i].push_back(point_end(b, w, p));
+            // Every node copy at the start and at the planned end in one pass each (the backends'
+            // maths), then the samples' weighted sums in the world.
+            std::vector<double> c0, c1;
+            reconstruct_copies(*b.model, b.q.data(), b.desc.warping, c0);
+            reconstruct_copies(*b.model, w.q1.data(), b.desc.warping, c1);
+            const Eigen::Isometry3d T0 = b.desc.transform;
+            const Model& m = *b.model;
+            const int Q = m.total_modes;
+            const Eigen::Vector3d V1 = b.floating ? Eigen::Vector3d(w.u1.segment<3>(Q)) : Eigen::Vector3d::Zero();
+            const Eigen::Vector3d W1 = b.floating ? Eigen::Vector3d(w.u1.tail<3>()) : Eigen::Vector3d::Zero();
+            for (const auto& p : sample[i]) {
+                Eigen::Vector3d a = Eigen::Vector3d::Zero(), e = Eigen::Vector3d::Zero();
+                for (const auto& [copy, wt] : p) a += wt * Eigen::Map<const Eigen::Vector3d>(&c0[3 * copy]), e += wt * Eigen::Map<const Eigen::Vector3d>(&c1[3 * copy]);
+                x0[i].push_back(T0 * a);
+                if (b.floating) {
+                    const Eigen::Vector3d r = e - m.frame_com;  // as point_end: the frame to first order
+                    x1[i].push_back(b.frame.p + w.Rt * (w.h * V1 + r + w.h * W1.cross(r)));
+                } else {
+                    x1[i].push_back(T0 * e);
+                }
+            }
         }
         for (const Collider* c : colliders)
             for (size_t k = 0; k < sample[i].size(); ++k) {
@@ -275,7 +297,11 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
             apply(c, dl);
             change = std::max(change, dl.cwiseAbs().maxCoeff());
         }
-        if (change == 0) break;
+        // Converged: no impulse moved by more than 1e-9 of the largest (the velocities it leaves
+        // are below 1e-9 of the contact velocities).
+        double largest = 0;
+        for (const auto& c : contacts) largest = std::max(largest, c.lambda.cwiseAbs().maxCoeff());
+        if (!(change > 1e-9 * largest)) break;
     }
     for (int i = 0; i < nb; ++i)
         if (!rows[i].empty()) apply_velocity_change(*bodies[i], works[i], du[i]);
