@@ -190,6 +190,7 @@ namespace {
 
 struct TipRun {
     std::vector<Eigen::Vector3d> tip;  // tip mean position every 0.1 s
+    std::vector<std::vector<Eigen::Vector3d>> nodes;  // every node, every 0.1 s
     double max_distortion = 0, max_boundary_residual = 0, max_boundary_deviation = 0;
     double step_ms = 0;
 };
@@ -221,6 +222,7 @@ TipRun run_reduced(const hm::ModelPtr& model, RigidKinematics kin, double alpha,
         if (s % kEvery == 0) {
             REQUIRE(world.node_positions(*body, x).is_ok());
             out.tip.push_back(mean_of(x, nodes));
+            out.nodes.push_back(x);
             out.max_distortion = std::max(out.max_distortion, rigid_distortion(x, model->rest_positions, own_nodes(*model, tip)));
         }
     }
@@ -231,6 +233,7 @@ TipRun run_reduced(const hm::ModelPtr& model, RigidKinematics kin, double alpha,
 
 struct TipCase {
     std::vector<Eigen::Vector3d> ref, exact, warped;
+    std::vector<std::vector<Eigen::Vector3d>> ref_nodes;
     TipRun ex, wa;
     Eigen::Vector3d rest;
     double diag = 0;
@@ -261,6 +264,7 @@ TipCase run_tip_case(double kTurn) {
     for (int i : tip_nodes) mt += mass[i], c0 += mass[i] * mesh.nodes[i];
     c0 /= mt;
     std::vector<Eigen::Vector3d> ref_tip;
+    std::vector<std::vector<Eigen::Vector3d>> ref_nodes;
     const Eigen::Vector3d g(0, -9.81, 0);
     for (int s = 1; s <= kSteps; ++s) {
         Eigen::VectorXd f(3 * n);
@@ -278,15 +282,25 @@ TipCase run_tip_case(double kTurn) {
             v.segment<3>(3 * i) = V + w.cross(x.segment<3>(3 * i) - c);
         }
         ref->set_state(x, v);
-        if (s % kEvery == 0) ref_tip.push_back(mean_of(ref->node_positions(), tip_nodes));
+        if (s % kEvery == 0) ref_tip.push_back(mean_of(ref->node_positions(), tip_nodes)), ref_nodes.push_back(ref->node_positions());
     }
     TipCase out;
     out.ex = run_reduced(model, RigidKinematics::Exact, alpha, kTurn);
     out.wa = run_reduced(model, RigidKinematics::Warped, alpha, kTurn);
     out.ref = ref_tip, out.exact = out.ex.tip, out.warped = out.wa.tip;
+    out.ref_nodes = ref_nodes;
     out.rest = mean_of(model->rest_positions, tip_nodes);
     out.diag = model->bbox_diagonal;
     return out;
+}
+
+// Whole-body error: rms over every node and every sample, / diag.
+double body_rms(const std::vector<std::vector<Eigen::Vector3d>>& a, const std::vector<std::vector<Eigen::Vector3d>>& r, double diag) {
+    double s = 0;
+    size_t n = 0;
+    for (size_t f = 0; f < a.size(); ++f)
+        for (size_t i = 0; i < a[f].size(); ++i) s += (a[f][i] - r[f][i]).squaredNorm(), ++n;
+    return std::sqrt(s / static_cast<double>(n)) / diag;
 }
 
 double rms_error(const std::vector<Eigen::Vector3d>& a, const std::vector<Eigen::Vector3d>& r, double diag) {
@@ -350,6 +364,11 @@ TEST_CASE("rigid kinematics: a sagging bar's rigid tip turned by pi hangs where 
             << ", warped " << 100 * rms_error(tc.warped, tc.ref, diag) << "; not turned (flesh alone): exact "
             << 100 * rms_error(still.exact, still.ref, diag) << ", warped " << 100 * rms_error(still.warped, still.ref, diag));
     CHECK(same < 1e-9 * diag);
+    const double body_exact = body_rms(tc.ex.nodes, tc.ref_nodes, diag), body_warped = body_rms(tc.wa.nodes, tc.ref_nodes, diag);
+    const double body_still = body_rms(still.ex.nodes, still.ref_nodes, diag);
+    MESSAGE("whole-body rms error vs reference (% of diag): turned by pi: exact " << 100 * body_exact << ", warped "
+            << 100 * body_warped << "; not turned (flesh alone) " << 100 * body_still);
+    CHECK(body_exact < body_warped);
 }
 
 TEST_CASE("rigid kinematics: a rigid part turned past 2 pi stays rigid, and turned back returns the body to rest") {
