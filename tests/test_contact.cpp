@@ -18,27 +18,8 @@ hm::ModelPtr rigid_block(double a, double b, double c, double rho = 1000) {
     const auto mesh = hmtest::box_mesh(2, 2, 2, a, b, c);
     hm::SceneDesc s;
     s.materials["m"] = hm::Material{0, 0, rho};
-    hm::RegionDesc r;
-    r.name = "block";
-    r.kind = hm::RegionKind::Rigid;
-    r.material = "m";
-    s.regions.push_back(r);
+    s.regions.push_back(hmtest::rigid_region("block", "m"));
     s.lumped_mass = true;
-    return hmtest::share(hm::bake(mesh, nullptr, s));
-}
-
-// A free soft box with a rigid core: 0.4 x 0.2 x 0.2, E 2e5 Pa, a 0.2 x 0.1 x 0.1 core inside.
-hm::ModelPtr soft_box() {
-    const auto mesh = hmtest::box_mesh(8, 4, 4, 0.4, 0.2, 0.2);
-    auto s = hmtest::one_region_scene(2e5, 0.35, 1000, 16);
-    s.materials["bone"] = hm::Material{0, 0, 2000};
-    hm::RegionDesc core;
-    core.name = "core";
-    core.kind = hm::RegionKind::Rigid;
-    core.material = "bone";
-    core.select.type = hm::RegionSelect::Type::Box;
-    core.select.box = {{0.1, 0.05, 0.05}, {0.3, 0.15, 0.15}};
-    s.regions.push_back(core);
     return hmtest::share(hm::bake(mesh, nullptr, s));
 }
 
@@ -125,7 +106,7 @@ TEST_CASE("contact: a rigid block slides down a 30 degree incline with Coulomb's
 }
 
 TEST_CASE("contact: a dropped hybrid body comes to rest on the ground; no sinking, no rise, no energy gain") {
-    const auto model = soft_box();
+    const auto model = hmtest::soft_box_with_core();
     for (bool warping : {false, true}) {
     CAPTURE(warping);
     hm::World world(hm::WorldDesc{Eigen::Vector3d(0, -kG, 0), nullptr, 1});

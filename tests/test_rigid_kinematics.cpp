@@ -22,13 +22,8 @@ using hm::RigidKinematics;
 hm::SceneDesc tip_bar_scene(int modes, double E) {
     auto s = hmtest::one_region_scene(E, 0.35, 1000, modes);
     s.materials["tip"] = hm::Material{0, 0, 5000};
-    hm::RegionDesc rig;
-    rig.name = "tip";
-    rig.kind = hm::RegionKind::Rigid;
-    rig.material = "tip";
-    rig.select.type = hm::RegionSelect::Type::Box;
-    rig.select.box = {{0.8 - 1e-9, -1, -1}, {9, 1, 1}};
-    s.regions.push_back(rig);
+    const hm::Box tip{{0.8 - 1e-9, -1, -1}, {9, 1, 1}};
+    s.regions.push_back(hmtest::rigid_region("tip", "tip", &tip));
     s.anchors.push_back({{-0.01, -1, -1}, {0.01, 1, 1}});
     return s;
 }
@@ -134,11 +129,7 @@ TEST_CASE("rigid kinematics: a hinged rigid bar swings with the analytic large-a
     const auto mesh = hmtest::box_mesh(10, 1, 2, 1.0, 0.1, 0.1);
     hm::SceneDesc s;
     s.materials["steel"] = hm::Material{0, 0, 7800};
-    hm::RegionDesc r;
-    r.name = "bar";
-    r.kind = hm::RegionKind::Rigid;
-    r.material = "steel";
-    s.regions.push_back(r);
+    s.regions.push_back(hmtest::rigid_region("bar", "steel"));
     s.anchors.push_back({{-0.01, -0.01, -1}, {0.01, 0.01, 1}});
     s.lumped_mass = true;
     const auto model = hmtest::share(hm::bake(mesh, nullptr, s));
@@ -409,13 +400,8 @@ TEST_CASE("rigid kinematics: a rigid end driven to exactly 2 pi and held under g
     const auto mesh = hmtest::box_mesh(8, 2, 2, 1.0, 0.2, 0.2);
     auto s = hmtest::one_region_scene(1e6, 0.45, 1000, 20);
     s.materials["hard"] = hm::Material{1e6, 0.3, 1000};
-    hm::RegionDesc rig;
-    rig.name = "tip";
-    rig.kind = hm::RegionKind::Rigid;
-    rig.material = "hard";
-    rig.select.type = hm::RegionSelect::Type::Box;
-    rig.select.box = {{0.875 - 1e-9, -1, -1}, {9, 1, 1}};
-    s.regions.push_back(rig);
+    const hm::Box end{{0.875 - 1e-9, -1, -1}, {9, 1, 1}};
+    s.regions.push_back(hmtest::rigid_region("tip", "hard", &end));
     s.anchors.push_back({{-0.01, -1, -1}, {0.01, 1, 1}});
     const auto model = hmtest::share(hm::bake(mesh, nullptr, s));
     const int tip = region_index(*model, "tip");

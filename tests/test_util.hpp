@@ -40,6 +40,30 @@ inline hm::SceneDesc one_region_scene(double E, double nu, double rho, int modes
     return s;
 }
 
+/// A rigid region of `material`; with `box`, only the tets the box selects (else every tet).
+inline hm::RegionDesc rigid_region(const std::string& name, const std::string& material, const hm::Box* box = nullptr) {
+    hm::RegionDesc r;
+    r.name = name;
+    r.kind = hm::RegionKind::Rigid;
+    r.material = material;
+    if (box) {
+        r.select.type = hm::RegionSelect::Type::Box;
+        r.select.box = *box;
+    }
+    return r;
+}
+
+/// A free soft box (0.4 x 0.2 x 0.2 m, 8 x 4 x 4 cells, E 2e5 Pa, 16 modes) with a rigid core
+/// 0.2 x 0.1 x 0.1 m inside (the contact tests' hybrid body).
+inline hm::ModelPtr soft_box_with_core() {
+    const auto mesh = box_mesh(8, 4, 4, 0.4, 0.2, 0.2);
+    auto s = one_region_scene(2e5, 0.35, 1000, 16);
+    s.materials["bone"] = hm::Material{0, 0, 2000};
+    const hm::Box core{{0.1, 0.05, 0.05}, {0.3, 0.15, 0.15}};
+    s.regions.push_back(rigid_region("core", "bone", &core));
+    return share(hm::bake(mesh, nullptr, s));
+}
+
 // A hybrid bar along x: deformable rubber with a rigid block at x >= x_rigid, anchored at x = 0.
 inline hm::SceneDesc hybrid_bar_scene(int modes, int cap, double x_rigid = 0.75, bool anchored = true) {
     auto s = one_region_scene(1e5, 0.4, 1000, modes);

@@ -27,17 +27,7 @@ std::unique_ptr<hm::VulkanBackend> vulkan_or_skip() {
 TEST_CASE("vulkan: a soft body with a rigid core dropped on the ground, its core turned: same as the CPU backend") {
     auto vk = vulkan_or_skip();
     if (!vk) return;
-    const auto mesh = hmtest::box_mesh(8, 4, 4, 0.4, 0.2, 0.2);
-    auto s = hmtest::one_region_scene(2e5, 0.35, 1000, 16);
-    s.materials["bone"] = hm::Material{0, 0, 2000};
-    hm::RegionDesc core;
-    core.name = "core";
-    core.kind = hm::RegionKind::Rigid;
-    core.material = "bone";
-    core.select.type = hm::RegionSelect::Type::Box;
-    core.select.box = {{0.1, 0.05, 0.05}, {0.3, 0.15, 0.15}};
-    s.regions.push_back(core);
-    const auto model = hmtest::share(hm::bake(mesh, nullptr, s));
+    const auto model = hmtest::soft_box_with_core();
     int rigid = -1;
     for (size_t r = 0; r < model->regions.size(); ++r)
         if (model->regions[r].kind == hm::RegionKind::Rigid) rigid = static_cast<int>(r);
