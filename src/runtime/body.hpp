@@ -94,6 +94,7 @@ struct StepWork {
     double residual = 0, boundary_residual = 0;
     std::vector<double> orient_miss2;
     bool contact = false;        ///< contact changed u1 this step
+    std::vector<Eigen::MatrixXd> N;  ///< exact rigid parts: dq/d(twist) at q1 (point_velocity_rows; built on first use)
 };
 
 /// First half of step_body: the bilateral solve. Leaves the body unchanged.
@@ -107,7 +108,7 @@ Eigen::VectorXd q_step_from(const Body& body, const StepWork& work, const Eigen:
                             const Eigen::VectorXd& ul, const Eigen::VectorXd& u);
 /// Rows (3 x D) of the world-space velocity of a point sum_j weight_j x(copy_j) at the end of
 /// the step per unit change of u1 (linearised at q1; rigid columns on SE(3), frame columns).
-Eigen::MatrixXd point_velocity_rows(const Body& body, const StepWork& work,
+Eigen::MatrixXd point_velocity_rows(const Body& body, StepWork& work,
                                     const std::vector<std::pair<int, double>>& copies);
 /// World position of that point at the start of the step and at the end reached with u1.
 Eigen::Vector3d point_start(const Body& body, const std::vector<std::pair<int, double>>& copies);

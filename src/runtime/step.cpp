@@ -530,13 +530,13 @@ Eigen::VectorXd q_step_from(const Body& b, const StepWork& w, const Eigen::Vecto
     return q;
 }
 
-Eigen::MatrixXd point_velocity_rows(const Body& b, const StepWork& w, const std::vector<std::pair<int, double>>& copies) {
+Eigen::MatrixXd point_velocity_rows(const Body& b, StepWork& w, const std::vector<std::pair<int, double>>& copies) {
     const Model& m = *b.model;
     const int Q = m.total_modes;
     Eigen::MatrixXd rows = Eigen::MatrixXd::Zero(3, w.D);
-    std::vector<Eigen::MatrixXd> N;
-    if (w.exact)
-        for (const auto& g : b.rigid) N.push_back(jacobian(g, w.q1.data() + g.offset));
+    if (w.exact && w.N.size() != b.rigid.size())
+        for (const auto& g : b.rigid) w.N.push_back(jacobian(g, w.q1.data() + g.offset));
+    const std::vector<Eigen::MatrixXd>& N = w.N;
     Eigen::MatrixXd r3(3, w.D);
     Eigen::Vector3d t;
     for (const auto& [copy, weight] : copies) {
@@ -550,6 +550,7 @@ Eigen::MatrixXd point_velocity_rows(const Body& b, const StepWork& w, const std:
         if (w.exact)
             for (size_t i = 0; i < b.rigid.size(); ++i) {
                 const auto& g = b.rigid[i];
+                if (g.region != c.region) continue;  // the rows have columns in the copy's region only
                 const Eigen::MatrixXd cols = r3.middleCols(g.offset, g.k) * N[i];
                 r3.middleCols(g.offset, g.k) = cols;
             }
@@ -630,6 +631,7 @@ void apply_velocity_change(const Body& b, StepWork& w, const Eigen::VectorXd& du
     w.u1 += du;
     w.q1 = q_step_from(b, w, w.q1, u_old, w.u1);
     w.contact = true;
+    w.N.clear();
 }
 
 }  // namespace hm::rt
