@@ -3,7 +3,9 @@
 // Entities carry a Transform and a SpectralBody component that holds only a
 // body handle (a plain uint64). A system steps the world once per frame and
 // copies the results back; bodies are created and destroyed at runtime and
-// all of them share one immutable model.
+// all of them share one immutable model. The engine's own collision system (here: a
+// ground plane at y = 0) hands hybridmodal its contacts every frame (hm::ExternalContact).
+#include <algorithm>
 #include <cstdio>
 #include <hybridmodal/hybridmodal.hpp>
 #include <unordered_map>
@@ -51,7 +53,24 @@ public:
     }
     // Every call can fail (a bad dt, a lost GPU backend): the engine decides what to do.
     hm::Status update(engine::Registry& reg, double dt) {
-        if (auto st = world_.step(dt); !st) return st;  // all bodies, in parallel
+        // The engine's collision pass: every node less than 0.25 m (more than a frame's fall at
+        // these speeds) above its ground (y = 0) is a contact for this step: depth > 0
+        // overlapping, < 0 a gap the step may close but not cross (speculative).
+        std::vector<Eigen::Vector3d> x;
+        for (auto& [e, sb] : reg.bodies) {
+            const auto id = hm::BodyId::from_u64(sb.body);
+            if (auto st = world_.node_positions(id, x); !st) return st;
+            for (int i = 0; i < static_cast<int>(x.size()); ++i) {
+                if (x[i].y() > 0.25) continue;
+                hm::ExternalContact c;
+                c.node = i;
+                c.normal = Eigen::Vector3d::UnitY();
+                c.depth = -x[i].y();
+                c.friction = 0.6;
+                if (auto st = world_.add_contact(id, c); !st) return st;
+            }
+        }
+        if (auto st = world_.step(dt); !st) return st;  // all bodies, in parallel; bodies also touch each other
         for (auto& [e, sb] : reg.bodies) {
             const auto id = hm::BodyId::from_u64(sb.body);
             if (auto f = world_.frame(id)) reg.transforms[e] = {f->position, f->orientation};
@@ -99,7 +118,16 @@ int main(int argc, char** argv) {
             return 1;
         }
     }
-    std::printf("ecs_sample: %zu live bodies sharing one model (use_count %ld), %zu floats per body\n",
-                reg.bodies.size(), model.use_count(), reg.bodies.empty() ? 0 : reg.bodies.begin()->second.vertices.size());
+    double lowest = 1e300;
+    std::vector<Eigen::Vector3d> x;
+    for (auto& [e, sb] : reg.bodies)
+        if (physics.world().node_positions(hm::BodyId::from_u64(sb.body), x))
+            for (const auto& p : x) lowest = std::min(lowest, p.y());
+    std::printf("ecs_sample: %zu live bodies sharing one model (use_count %ld), %zu floats per body, lowest node %.4f m (ground 0)\n",
+                reg.bodies.size(), model.use_count(), reg.bodies.empty() ? 0 : reg.bodies.begin()->second.vertices.size(), lowest);
+    if (lowest < -0.01) {
+        std::fprintf(stderr, "ecs_sample: a body went through the engine's ground (%.4f m)\n", lowest);
+        return 1;
+    }
     return 0;
 }
