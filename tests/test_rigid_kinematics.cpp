@@ -436,3 +436,20 @@ TEST_CASE("rigid kinematics: a rigid end driven to exactly 2 pi and held under g
         CHECK(e_max <= 1.01 * e_at_end);
     }
 }
+
+TEST_CASE("rigid kinematics: the scene key simulation.rigid_kinematics") {
+    const std::string base = R"({"mesh": "m.node", "materials": {"m": {"E": 1e5, "nu": 0.3, "rho": 1000}},
+        "regions": [{"name": "b", "kind": "deformable", "material": "m", "modes": 5, "select": "rest"}], "simulation": {)";
+    auto exact = hm::parse_scene(base + "}}", ".", "scene.json");
+    REQUIRE_MESSAGE(exact.is_ok(), exact.message());
+    CHECK(exact->simulation.rigid_kinematics == RigidKinematics::Exact);  // the default
+    auto warped = hm::parse_scene(base + R"("rigid_kinematics": "warped"}})", ".", "scene.json");
+    REQUIRE_MESSAGE(warped.is_ok(), warped.message());
+    CHECK(warped->simulation.rigid_kinematics == RigidKinematics::Warped);
+    auto bad = hm::parse_scene(base + R"("rigid_kinematics": "bent"}})", ".", "scene.json");
+    REQUIRE(!bad.is_ok());
+    CHECK_MESSAGE(bad.message().find("rigid_kinematics") != std::string::npos, bad.message());
+    auto typo = hm::parse_scene(base + R"("rigid_kinematic": "exact"}})", ".", "scene.json");
+    REQUIRE(!typo.is_ok());
+    CHECK_MESSAGE(typo.message().find("rigid_kinematics") != std::string::npos, typo.message());  // did you mean
+}
