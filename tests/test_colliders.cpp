@@ -515,7 +515,10 @@ TEST_CASE("colliders: swept query of every shape agrees with dense sampling alon
     shapes.emplace_back("box", ok(Collider::box(Vector3d(0, 0.1, 0), Vector3d(0.4, 0.2, 0.5), Vector3d(0.3, 0.5, 0))));
     shapes.emplace_back("capsule", ok(Collider::capsule(Vector3d(-0.4, 0, 0), Vector3d(0.3, 0.3, 0.1), 0.25)));
     shapes.emplace_back("mesh", ok(Collider::mesh_file(write_obj(dir + "/ball.obj", ico_sphere(0.6, 2)))));
-    for (auto& [name, c] : shapes) {
+    for (auto& shape : shapes) {
+        // (not a structured binding: clang 14 cannot capture one in the assertion macros' lambdas)
+        const std::string& name = shape.first;
+        const Collider& c = shape.second;
         int crossings = 0, misses = 0;
         for (int i = 0; i < 300; ++i) {
             const Vector3d x0 = uniform3(g, -1.5, 1.5), x1 = uniform3(g, -1.5, 1.5);

@@ -188,8 +188,10 @@ TEST_CASE("Newmark: undamped, unforced energy drift below 1e-6 over 10,000 steps
     // The paper's rigid kinematics keep the reduced system linear: Newmark conserves its energy
     // to rounding. Exact rigid kinematics add the explicit Euler-Poincare term and the SE(3)
     // pose update (docs/RUNTIME.md): measured 5.5e-6 here, bounded by 2e-5.
-    for (auto [in, kin] : {std::pair{Integrator::Newmark, RigidKinematics::Warped}, std::pair{Integrator::Newmark, RigidKinematics::Exact},
+    for (auto in_kin : {std::pair{Integrator::Newmark, RigidKinematics::Warped}, std::pair{Integrator::Newmark, RigidKinematics::Exact},
                            std::pair{Integrator::BackwardEuler, RigidKinematics::Warped}, std::pair{Integrator::BackwardEuler, RigidKinematics::Exact}}) {
+        const Integrator in = in_kin.first;  // not a structured binding: clang 14 cannot capture one
+        const RigidKinematics kin = in_kin.second;
         WorldDesc wd;
         wd.gravity.setZero();
         World world(wd);
