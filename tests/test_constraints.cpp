@@ -84,7 +84,7 @@ TEST_CASE("four hard drags turn the tip face of an anchored bar past 2 pi: finit
     // The atlas's face-twist case, with 4 of the 9 face nodes: warping must represent the twist,
     // and the constrained solve must put the reconstructed nodes where the targets are.
     const auto m = anchored_bar(40);
-    World world(WorldDesc{Eigen::Vector3d::Zero(), nullptr, 1});
+    World world(WorldDesc{Eigen::Vector3d::Zero(), nullptr, 1, {}});
     auto body = world.create_body(m);
     REQUIRE(body.is_ok());
     const Eigen::Vector3d c(1.0, 0.1, 0.1);
@@ -177,7 +177,7 @@ TEST_CASE("the reported residual is the reconstructed miss: a linearisation that
     const std::vector<int> nodes{node_near(*m, {1, 0, 0}), node_near(*m, {1, 0.2, 0.2}), node_near(*m, {1, 0.2, 0})};
     // Pre-turn the tip about x by 0.6 rad (so that W at the start of the big step is not I).
     auto run = [&](int passes, double& miss, double& reported, double& lin_miss) {
-        World world(WorldDesc{Eigen::Vector3d::Zero(), nullptr, 1});
+        World world(WorldDesc{Eigen::Vector3d::Zero(), nullptr, 1, {}});
         BodyDesc bd;
         bd.max_constraint_iterations = passes;
         auto body = world.create_body(m, bd);

@@ -368,7 +368,7 @@ TEST_CASE("rigid kinematics: a rigid part turned past 2 pi stays rigid, and turn
     auto scene = tip_bar_scene(20, 1e6);
     const auto model = hmtest::share(hm::bake(mesh, nullptr, scene));
     const int tip = region_index(*model, "tip");
-    hm::World world(hm::WorldDesc{Eigen::Vector3d::Zero(), nullptr, 1});
+    hm::World world(hm::WorldDesc{Eigen::Vector3d::Zero(), nullptr, 1, {}});
     hm::BodyDesc bd;
     bd.alpha = 5;
     auto body = world.create_body(model, bd);

@@ -81,8 +81,7 @@ struct Body {
 struct StepWork {
     double h = 0, hq = 0, theta0 = 0;
     bool exact = false;          ///< exact rigid kinematics active
-    bool frame_in_kkt = false;   ///< floating: the frame velocities were (or are, after contact) solved
-    bool manip_frame = false;    ///< floating with manipulation constraints (post-stabilisation)
+    bool frame_in_kkt = false;   ///< floating with manipulation constraints: frame velocities solved (post-stabilisation)
     int D = 0;                   ///< unknowns: Q modal + 6 frame (floating)
     Eigen::Matrix3d Rt = Eigen::Matrix3d::Identity();    ///< model -> world at the start of the step
     Eigen::Matrix3d Iinv = Eigen::Matrix3d::Zero();      ///< frame inverse inertia (model axes)
@@ -91,9 +90,9 @@ struct StepWork {
     Eigen::VectorXd q1;          ///< Q: the coordinates reached with u1
     std::vector<const Manip*> manips;
     int hard_rows = 0, iterations = 0, free = 0;
-    double residual = 0, boundary_residual = 0;
+    double residual = 0;
     std::vector<double> orient_miss2;
-    bool contact = false;        ///< contact changed u1 this step
+    bool contact = false;        ///< contact changed u1 this step (the frame velocities then count as solved)
     std::vector<Eigen::MatrixXd> N;  ///< exact rigid parts: dq/d(twist) at q1 (point_velocity_rows; built on first use)
 };
 
@@ -113,6 +112,9 @@ Eigen::MatrixXd point_velocity_rows(const Body& body, StepWork& work,
 /// World position of that point at the start of the step and at the end reached with u1.
 Eigen::Vector3d point_start(const Body& body, const std::vector<std::pair<int, double>>& copies);
 Eigen::Vector3d point_end(const Body& body, const StepWork& work, const std::vector<std::pair<int, double>>& copies);
+/// World position at the end of the step of a model-space point x reached with q1 (the floating
+/// frame moved to first order, as in the rows).
+Eigen::Vector3d end_world(const Body& body, const StepWork& work, const Eigen::Vector3d& x);
 /// Z = P Gc^T (D x m): velocity change per unit impulse on the rows Gc (m x D) that keeps the
 /// bilateral rows (hard rows exactly to first order, soft rows with their compliance).
 Eigen::MatrixXd constrained_response(const Body& body, const StepWork& work, const Eigen::MatrixXd& Gc);

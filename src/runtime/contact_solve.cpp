@@ -112,7 +112,8 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
                     const Eigen::Vector3d& gravity) {
     const int nb = static_cast<int>(bodies.size());
     std::vector<Contact> contacts;
-    std::vector<std::vector<Copies>> sample(nb);
+    const std::vector<Copies> none;
+    std::vector<const std::vector<Copies>*> sample(nb, &none);  // each body's cached samples
     std::vector<std::vector<Eigen::Vector3d>> x0(nb), x1(nb);
     for (int i = 0; i < nb; ++i) {
         Body& b = *bodies[i];
@@ -127,31 +128,21 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
         const double margin = s.margin * diag;
         if (!colliders.empty() || (s.body_body && nb > 1)) {
             if (b.contact_samples.empty()) b.contact_samples = samples(b);
-            sample[i] = b.contact_samples;
+            sample[i] = &b.contact_samples;
             // Every node copy at the start and at the planned end in one pass each (the backends'
             // maths), then the samples' weighted sums in the world.
             std::vector<double> c0, c1;
             reconstruct_copies(*b.model, b.q.data(), b.desc.warping, c0);
             reconstruct_copies(*b.model, w.q1.data(), b.desc.warping, c1);
-            const Eigen::Isometry3d T0 = b.desc.transform;
-            const Model& m = *b.model;
-            const int Q = m.total_modes;
-            const Eigen::Vector3d V1 = b.floating ? Eigen::Vector3d(w.u1.segment<3>(Q)) : Eigen::Vector3d::Zero();
-            const Eigen::Vector3d W1 = b.floating ? Eigen::Vector3d(w.u1.tail<3>()) : Eigen::Vector3d::Zero();
-            for (const auto& p : sample[i]) {
+            for (const auto& p : *sample[i]) {
                 Eigen::Vector3d a = Eigen::Vector3d::Zero(), e = Eigen::Vector3d::Zero();
                 for (const auto& [copy, wt] : p) a += wt * Eigen::Map<const Eigen::Vector3d>(&c0[3 * copy]), e += wt * Eigen::Map<const Eigen::Vector3d>(&c1[3 * copy]);
-                x0[i].push_back(T0 * a);
-                if (b.floating) {
-                    const Eigen::Vector3d r = e - m.frame_com;  // as point_end: the frame to first order
-                    x1[i].push_back(b.frame.p + w.Rt * (w.h * V1 + r + w.h * W1.cross(r)));
-                } else {
-                    x1[i].push_back(T0 * e);
-                }
+                x0[i].push_back(b.desc.transform * a);
+                x1[i].push_back(end_world(b, w, e));
             }
         }
         for (const Collider* c : colliders)
-            for (size_t k = 0; k < sample[i].size(); ++k) {
+            for (size_t k = 0; k < sample[i]->size(); ++k) {
                 // Relative motion: the collider moves by h v over the step (its velocity at the point).
                 const Eigen::Vector3d xr = x1[i][k] - w.h * c->velocity_at(x1[i][k]);
                 const SweepQuery sq = c->sweep(x0[i][k], xr, margin);
@@ -164,7 +155,7 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
                 if (!std::isfinite(q.phi) || !q.normal.allFinite()) continue;
                 Contact ct;
                 ct.a = i;
-                ct.pa = sample[i][k];
+                ct.pa = (*sample[i])[k];
                 ct.B = frame_of(q.normal.normalized());
                 ct.phi1 = sq.crosses || inside ? q.normal.dot(xr - q.point) : q.phi;
                 ct.v0 = ct.B.transpose() * ((x1[i][k] - x0[i][k]) / w.h - c->velocity_at(q.point));
@@ -199,12 +190,12 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
             }
         for (int i = 0; i < nb; ++i)
             for (int j = 0; j < nb; ++j) {
-                if (i == j || !sdf[j] || !hulls[i] || sample[i].empty()) continue;
+                if (i == j || !sdf[j] || !hulls[i] || sample[i]->empty()) continue;
                 const double margin = s.margin * std::max(bodies[i]->model->bbox_diagonal, 1e-300);
                 Eigen::AlignedBox3d bj = hulls[j]->box;
                 bj.min().array() -= margin, bj.max().array() += margin;
                 if (!bj.intersects(hulls[i]->box)) continue;
-                for (size_t k = 0; k < sample[i].size(); ++k) {
+                for (size_t k = 0; k < sample[i]->size(); ++k) {
                     if (!bj.contains(x1[i][k])) continue;
                     const ContactQuery q = sdf[j]->signed_distance(x1[i][k]);
                     if (!(q.phi < margin) || !q.normal.allFinite()) continue;
@@ -216,7 +207,7 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
                     Contact ct;
                     ct.a = i;
                     ct.b = j;
-                    ct.pa = sample[i][k];
+                    ct.pa = (*sample[i])[k];
                     for (int t = 0; t < 3; ++t)
                         for (const auto& [copy, wt] : copies_of(bodies[j]->model->node_embedding[hulls[j]->nodes[tri[t]]]))
                             ct.pb.emplace_back(copy, wt * bc[t]);

@@ -128,6 +128,52 @@ void manip_rows(const Body& b, const Manip& c, const Eigen::VectorXd& ql, Eigen:
     }
 }
 
+// A^-1 G^T (D x rows) for rows G (rows x D): modal diagonal A^-1, frame blocks 1/M and I^-1.
+Eigen::MatrixXd ainv_gt(const Body& b, const Eigen::Matrix3d& Iinv, const Eigen::MatrixXd& G) {
+    const Model& m = *b.model;
+    const int Q = m.total_modes, D = static_cast<int>(G.cols());
+    Eigen::MatrixXd out(D, G.rows());
+    out.topRows(Q) = b.schur.Ainv.asDiagonal() * G.leftCols(Q).transpose();
+    if (D > Q) {
+        out.middleRows(Q, 3) = G.middleCols(Q, 3).transpose() / m.frame_mass;
+        out.bottomRows(3) = Iinv * G.rightCols(3).transpose();
+    }
+    return out;
+}
+
+// The q reached with velocities u (modal part used), moving on from (ql, ul): linear, but for
+// exact rigid regions the pose of ql moved by the SE(3) exponential of the twist increment
+// hq (u - ul), so that N(ql) is exact at ul.
+Eigen::VectorXd q_move(const Body& b, bool exact, double hq, const Eigen::VectorXd& ql, const Eigen::VectorXd& ul,
+                       const Eigen::VectorXd& u) {
+    const int Q = b.model->total_modes;
+    Eigen::VectorXd q = ql + hq * (u.head(Q) - ul.head(Q));
+    if (exact)
+        for (const auto& g : b.rigid) {
+            const Eigen::VectorXd delta = hq * (u.segment(g.offset, g.k) - ul.segment(g.offset, g.k));
+            advance(g, ql.data() + g.offset, delta.data(), q.data() + g.offset);
+        }
+    return q;
+}
+
+// Rows G (in q) -> rows in the velocities: the rigid columns times N = dq/d(twist increment).
+// `region` >= 0: only that region's rigid columns (the rows have no others).
+void apply_N(const Body& b, Eigen::Ref<Eigen::MatrixXd> G, const std::vector<Eigen::MatrixXd>& N, int region = -1) {
+    for (size_t i = 0; i < b.rigid.size(); ++i) {
+        const auto& g = b.rigid[i];
+        if (region >= 0 && g.region != region) continue;
+        const Eigen::MatrixXd cols = G.middleCols(g.offset, g.k) * N[i];
+        G.middleCols(g.offset, g.k) = cols;
+    }
+}
+
+// dq/d(twist) of every exact rigid region at q.
+std::vector<Eigen::MatrixXd> rigid_jacobians(const Body& b, const Eigen::VectorXd& q) {
+    std::vector<Eigen::MatrixXd> N;
+    for (const auto& g : b.rigid) N.push_back(jacobian(g, q.data() + g.offset));
+    return N;
+}
+
 // Torque-free rotation of the frame over h: the symplectic splitting of the free
 // rigid body into exact rotations about the principal axes (1: h/2, 2: h/2, 3: h,
 // 2: h/2, 1: h/2). Angular momentum in the world is unchanged to rounding.
@@ -220,48 +266,11 @@ Status plan_step(Body& b, const std::vector<const Manip*>& manips, const Eigen::
         nonlinear = nonlinear || (manips[i]->kind == Manip::Kind::Position && b.desc.warping) ||
                     (exact && m.regions[manips[i]->region].kind == RegionKind::Rigid);
     }
-    // A^-1 G^T for the manipulation rows (modal diagonal, frame blocks 1/M and I^-1).
-    auto ainv_gt = [&](const Eigen::MatrixXd& G) {
-        Eigen::MatrixXd out(D, G.rows());
-        out.topRows(Q) = S.Ainv.asDiagonal() * G.leftCols(Q).transpose();
-        if (b.floating) {
-            out.middleRows(Q, 3) = G.middleCols(Q, 3).transpose() / m.frame_mass;
-            out.bottomRows(3) = Iinv * G.rightCols(3).transpose();
-        }
-        return out;
-    };
-    // The q reached with velocity u (modal part) over this step: linear, except for exact
-    // rigid regions, whose pose moves by the SE(3) exponential of the twist increment.
-    auto q_of = [&](const Eigen::VectorXd& u) -> Eigen::VectorXd {
-        Eigen::VectorXd q = b.q + cf.hq * (cf.theta0 * b.v + u.head(Q));
-        if (exact)
-            for (const auto& g : b.rigid) {
-                const Eigen::VectorXd delta = cf.hq * (cf.theta0 * b.v.segment(g.offset, g.k) + u.segment(g.offset, g.k));
-                advance(g, b.q.data() + g.offset, delta.data(), q.data() + g.offset);
-            }
-        return q;
-    };
-    // The q reached with velocity u, moving on from (q_lin, u_lin): for exact rigid regions the
-    // pose of q_lin moved by the twist increment hq (u - u_lin), so that N(q_lin) is exact at u_lin
-    // and the correction passes converge quadratically.
-    auto q_from = [&](const Eigen::VectorXd& ql, const Eigen::VectorXd& ul, const Eigen::VectorXd& u) -> Eigen::VectorXd {
-        Eigen::VectorXd q = ql + cf.hq * (u.head(Q) - ul);
-        if (exact)
-            for (const auto& g : b.rigid) {
-                const Eigen::VectorXd delta = cf.hq * (u.segment(g.offset, g.k) - ul.segment(g.offset, g.k));
-                advance(g, ql.data() + g.offset, delta.data(), q.data() + g.offset);
-            }
-        return q;
-    };
-    // Rows G (in q) -> rows in the velocities: rigid columns times N = dq/d(twist increment).
-    auto apply_N = [&](Eigen::Ref<Eigen::MatrixXd> G, const std::vector<Eigen::MatrixXd>& N) {
-        for (size_t i = 0; i < b.rigid.size(); ++i) {
-            const auto& g = b.rigid[i];
-            const Eigen::MatrixXd cols = G.middleCols(g.offset, g.k) * N[i];
-            G.middleCols(g.offset, g.k) = cols;
-        }
-    };
-    double residual = 0, boundary_residual = 0;
+    // The q reached with velocity u over this step (from the start: u_lin = -theta0 v0), and
+    // moving on from a linearisation point (q_move).
+    const Eigen::VectorXd u_start = -cf.theta0 * b.v;
+    auto q_of = [&](const Eigen::VectorXd& u) { return q_move(b, exact, cf.hq, b.q, u_start, u); };
+    double residual = 0;
     int iterations = 0;
     std::vector<double> orient_miss2;  // squared misses of hard orientation rows (floating: re-used after the step)
     int free = Q - rb + (b.floating ? 6 : 0);
@@ -292,15 +301,13 @@ Status plan_step(Body& b, const std::vector<const Manip*>& manips, const Eigen::
             std::vector<double> omiss;
             auto pass = [&](const Eigen::VectorXd& u_lin, const Eigen::VectorXd& q_lin, const Eigen::VectorXd& base,
                             bool correct, Eigen::VectorXd& u, Eigen::VectorXd& qn, int& rank, double& res, double& res_b) {
-                std::vector<Eigen::MatrixXd> N;
-                if (exact)
-                    for (const auto& g : b.rigid) N.push_back(jacobian(g, q_lin.data() + g.offset));
+                const std::vector<Eigen::MatrixXd> N = exact ? rigid_jacobians(b, q_lin) : std::vector<Eigen::MatrixXd>{};
                 const Eigen::MatrixXd* Gb = &m.boundary_G;
                 const Eigen::MatrixXd* GbAinv = &S.GbAinv;
                 const Eigen::LLT<Eigen::MatrixXd>* Sbb = &S.Sbb;
                 if (exact && rb > 0) {
                     Gb_e = m.boundary_G;
-                    apply_N(Gb_e, N);
+                    apply_N(b, Gb_e, N);
                     GbAinv_e = Gb_e * S.Ainv.asDiagonal();
                     Sbb_e.compute(GbAinv_e * Gb_e.transpose());
                     Gb = &Gb_e, GbAinv = &GbAinv_e, Sbb = &Sbb_e;
@@ -316,13 +323,13 @@ Status plan_step(Body& b, const std::vector<const Manip*>& manips, const Eigen::
                         dm.segment<3>(3 * i) = t;
                     }
                     Gm_raw = Gm;
-                    if (exact) apply_N(Gm.leftCols(Q), N);
+                    if (exact) apply_N(b, Gm.leftCols(Q), N);
                     const Eigen::VectorXd rhs_m = (dm - Gm_raw.leftCols(Q) * q_lin) / cf.hq + Gm.leftCols(Q) * u_lin;
                     Eigen::VectorXd r_m = Gm * base - rhs_m;
                     if (correct)
                         for (int i = 0; i < p; ++i)
                             if (eps[i] > 0) r_m[i] = 0;
-                    const Eigen::MatrixXd AGm = ainv_gt(Gm);
+                    const Eigen::MatrixXd AGm = ainv_gt(b, Iinv, Gm);
                     Eigen::MatrixXd T = Gm * AGm;
                     // Rank decisions relative to what the rows could do without the boundary rows: after
                     // the elimination below, a direction the boundary rows already fix leaves only
@@ -353,7 +360,7 @@ Status plan_step(Body& b, const std::vector<const Manip*>& manips, const Eigen::
                 }
                 // True misses at the q this pass reaches: position rows from the reconstructed node
                 // (the backends' maths), orientation rows from the rows, boundary rows from G q.
-                qn = q_from(q_lin, u_lin, u);
+                qn = q_move(b, exact, cf.hq, q_lin, u_lin, u);
                 double r2 = 0;
                 omiss.clear();
                 for (int i = 0; i < nm; ++i) {
@@ -400,7 +407,6 @@ Status plan_step(Body& b, const std::vector<const Manip*>& manips, const Eigen::
                     best_rank = rank;
                     orient_miss2 = omiss;
                     residual = res;
-                    boundary_residual = res_b;
                 }
                 // Stop when met, when no longer converging (conflicting rows: least squares), or at the cap.
                 // The boundary rows are met 1000x tighter: the interface stays as exact as before.
@@ -419,7 +425,6 @@ Status plan_step(Body& b, const std::vector<const Manip*>& manips, const Eigen::
     w.h = h, w.hq = cf.hq, w.theta0 = cf.theta0;
     w.exact = exact;
     w.frame_in_kkt = frame_in_kkt;
-    w.manip_frame = frame_in_kkt;
     w.D = D;
     w.Rt = Rt;
     w.Iinv = Iinv;
@@ -430,7 +435,7 @@ Status plan_step(Body& b, const std::vector<const Manip*>& manips, const Eigen::
     w.q1 = q1_solved.size() ? q1_solved : q_of(v1);
     w.manips = manips;
     w.hard_rows = hard_rows, w.iterations = iterations, w.free = free;
-    w.residual = residual, w.boundary_residual = boundary_residual;
+    w.residual = residual;
     w.orient_miss2 = orient_miss2;
     w.contact = false;
     return Status::ok();
@@ -477,7 +482,7 @@ Status commit_step(Body& b, StepWork& w) {
     }
     b.q = q1;
     b.v = v1;
-    if (w.manip_frame) {
+    if (w.frame_in_kkt) {
         // Post-stabilisation: the rotation update R1 = R0 exp(h w1) drifts hard position
         // constraints by O(h^2 w^2 r) (the rows are linear in the rotation). Shift the frame
         // by the least-squares translation that removes that drift; velocities untouched,
@@ -520,23 +525,14 @@ Status step_body(Body& b, const std::vector<const Manip*>& manips, const Eigen::
 
 Eigen::VectorXd q_step_from(const Body& b, const StepWork& w, const Eigen::VectorXd& ql, const Eigen::VectorXd& ul,
                             const Eigen::VectorXd& u) {
-    const int Q = b.model->total_modes;
-    Eigen::VectorXd q = ql + w.hq * (u.head(Q) - ul.head(Q));
-    if (w.exact)
-        for (const auto& g : b.rigid) {
-            const Eigen::VectorXd delta = w.hq * (u.segment(g.offset, g.k) - ul.segment(g.offset, g.k));
-            advance(g, ql.data() + g.offset, delta.data(), q.data() + g.offset);
-        }
-    return q;
+    return q_move(b, w.exact, w.hq, ql, ul, u);
 }
 
 Eigen::MatrixXd point_velocity_rows(const Body& b, StepWork& w, const std::vector<std::pair<int, double>>& copies) {
     const Model& m = *b.model;
     const int Q = m.total_modes;
     Eigen::MatrixXd rows = Eigen::MatrixXd::Zero(3, w.D);
-    if (w.exact && w.N.size() != b.rigid.size())
-        for (const auto& g : b.rigid) w.N.push_back(jacobian(g, w.q1.data() + g.offset));
-    const std::vector<Eigen::MatrixXd>& N = w.N;
+    if (w.exact && w.N.size() != b.rigid.size()) w.N = rigid_jacobians(b, w.q1);
     Eigen::MatrixXd r3(3, w.D);
     Eigen::Vector3d t;
     for (const auto& [copy, weight] : copies) {
@@ -547,13 +543,7 @@ Eigen::MatrixXd point_velocity_rows(const Body& b, StepWork& w, const std::vecto
         c.local = m.copy_local[copy];
         c.node = m.regions[c.region].nodes[c.local];
         manip_rows(b, c, w.q1, r3, t, w.h / w.hq);
-        if (w.exact)
-            for (size_t i = 0; i < b.rigid.size(); ++i) {
-                const auto& g = b.rigid[i];
-                if (g.region != c.region) continue;  // the rows have columns in the copy's region only
-                const Eigen::MatrixXd cols = r3.middleCols(g.offset, g.k) * N[i];
-                r3.middleCols(g.offset, g.k) = cols;
-            }
+        if (w.exact) apply_N(b, r3, w.N, c.region);  // the rows have columns in the copy's region only
         rows += weight * r3;
     }
     // Displacement over the step per unit u is hq * rows (model space); as a velocity, / h; in the world, Rt.
@@ -569,32 +559,26 @@ Eigen::Vector3d point_start(const Body& b, const std::vector<std::pair<int, doub
     return b.desc.transform * x;
 }
 
-Eigen::Vector3d point_end(const Body& b, const StepWork& w, const std::vector<std::pair<int, double>>& copies) {
-    const Model& m = *b.model;
-    Eigen::Vector3d x = Eigen::Vector3d::Zero();
-    for (const auto& [copy, weight] : copies)
-        if (weight != 0) x += weight * copy_position(b, w.q1, copy);
+Eigen::Vector3d end_world(const Body& b, const StepWork& w, const Eigen::Vector3d& x) {
     if (!b.floating) return b.desc.transform * x;
     // Frame at the end of the step, to first order as in the rows: p + h R V1, R (I + h [W1]x).
+    const Model& m = *b.model;
     const int Q = m.total_modes;
     const Eigen::Vector3d V1 = w.u1.segment<3>(Q), W1 = w.u1.tail<3>();
     const Eigen::Vector3d r = x - m.frame_com;
     return b.frame.p + w.Rt * (w.h * V1 + r + w.h * W1.cross(r));
 }
 
+Eigen::Vector3d point_end(const Body& b, const StepWork& w, const std::vector<std::pair<int, double>>& copies) {
+    Eigen::Vector3d x = Eigen::Vector3d::Zero();
+    for (const auto& [copy, weight] : copies)
+        if (weight != 0) x += weight * copy_position(b, w.q1, copy);
+    return end_world(b, w, x);
+}
+
 Eigen::MatrixXd constrained_response(const Body& b, const StepWork& w, const Eigen::MatrixXd& Gc) {
     const Model& m = *b.model;
     const int Q = m.total_modes, D = static_cast<int>(Gc.cols());
-    const auto& S = b.schur;
-    auto ainv_gt = [&](const Eigen::MatrixXd& G) {
-        Eigen::MatrixXd out(D, G.rows());
-        out.topRows(Q) = S.Ainv.asDiagonal() * G.leftCols(Q).transpose();
-        if (D > Q) {
-            out.middleRows(Q, 3) = G.middleCols(Q, 3).transpose() / m.frame_mass;
-            out.bottomRows(3) = w.Iinv * G.rightCols(3).transpose();
-        }
-        return out;
-    };
     // The bilateral rows at q1: boundary rows and manipulation rows, rigid columns on SE(3).
     const int rb = m.boundary_rank, nm = static_cast<int>(w.manips.size());
     Eigen::MatrixXd G = Eigen::MatrixXd::Zero(rb + 3 * nm, D);
@@ -607,15 +591,10 @@ Eigen::MatrixXd constrained_response(const Body& b, const StepWork& w, const Eig
         G.middleRows(rb + 3 * i, 3) = r3.leftCols(D);
         if (w.manips[i]->stiffness > 0) eps.segment<3>(rb + 3 * i).setConstant(1.0 / (w.h * w.hq * w.manips[i]->stiffness));
     }
-    if (w.exact)
-        for (const auto& g : b.rigid) {
-            const Eigen::MatrixXd N = jacobian(g, w.q1.data() + g.offset);
-            const Eigen::MatrixXd cols = G.middleCols(g.offset, g.k) * N;
-            G.middleCols(g.offset, g.k) = cols;
-        }
-    Eigen::MatrixXd Z = ainv_gt(Gc);
+    if (w.exact) apply_N(b, G, w.N.size() == b.rigid.size() ? w.N : rigid_jacobians(b, w.q1));
+    Eigen::MatrixXd Z = ainv_gt(b, w.Iinv, Gc);
     if (G.rows() == 0) return Z;
-    const Eigen::MatrixXd AG = ainv_gt(G);
+    const Eigen::MatrixXd AG = ainv_gt(b, w.Iinv, G);
     Eigen::MatrixXd T = G * AG;
     const double scale = T.diagonal().cwiseAbs().maxCoeff();
     T.diagonal() += eps;

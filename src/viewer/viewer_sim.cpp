@@ -72,34 +72,52 @@ ViewerSim::~ViewerSim() {
     if (bake_thread_.joinable()) bake_thread_.join();
 }
 
-Status ViewerSim::create_body(const std::optional<FrameState>& keep) {
-    const Model& m = *model_;
+namespace {
+
+// A free body placed where a kept frame is, with its velocities.
+void place_at_frame(BodyDesc& bd, const FrameState& f, const Model& m) {
+    const Eigen::Matrix3d R = f.orientation.toRotationMatrix();
+    bd.transform.linear() = R;
+    bd.transform.translation() = f.position - R * m.frame_com;
+    bd.linear_velocity = f.velocity;
+    bd.angular_velocity = f.angular_velocity;
+}
+
+// A body placed as a scene's initial state (or instance) says.
+void place_initial(BodyDesc& bd, const InitialState& in, const Model& m) {
+    const Eigen::Matrix3d R = rot(in.rotation);
+    const Eigen::Vector3d target = in.position ? *in.position : m.frame_com;
+    bd.transform.linear() = R;
+    bd.transform.translation() = target - R * m.frame_com;
+    if (m.floating) {
+        bd.linear_velocity = in.velocity;
+        bd.angular_velocity = in.angular_velocity;
+    }
+}
+
+}  // namespace
+
+BodyDesc ViewerSim::body_desc() const {
     const SimulationDesc& sim = scene_.simulation;
     BodyDesc bd;
     bd.integrator = sim.integrator;
     bd.alpha = sim.alpha;
     bd.beta = sim.beta;
     bd.warping = warping_;
-    bd.rigid_kinematics = scene_.simulation.rigid_kinematics;
+    bd.rigid_kinematics = sim.rigid_kinematics;
     bd.contact_samples = sim.contact_samples;
+    return bd;
+}
+
+Status ViewerSim::create_body(const std::optional<FrameState>& keep) {
+    const Model& m = *model_;
+    BodyDesc bd = body_desc();
     if (keep && keep->floating && m.floating) {
-        const Eigen::Matrix3d R = keep->orientation.toRotationMatrix();
-        bd.transform.linear() = R;
-        bd.transform.translation() = keep->position - R * m.frame_com;
-        bd.linear_velocity = keep->velocity;
-        bd.angular_velocity = keep->angular_velocity;
+        place_at_frame(bd, *keep, m);
     } else if (keep) {
         bd.transform = desc_.transform;  // anchored: the same placement
     } else {
-        const auto& in = scene_.initial;
-        const Eigen::Matrix3d R = rot(in.rotation);
-        const Eigen::Vector3d target = in.position ? *in.position : m.frame_com;
-        bd.transform.linear() = R;
-        bd.transform.translation() = target - R * m.frame_com;
-        if (m.floating) {
-            bd.linear_velocity = in.velocity;
-            bd.angular_velocity = in.angular_velocity;
-        }
+        place_initial(bd, scene_.initial, m);
     }
     auto b = world_.create_body(model_, bd);
     if (!b) return b.status();
@@ -110,33 +128,11 @@ Status ViewerSim::create_body(const std::optional<FrameState>& keep) {
 
 Status ViewerSim::create_other_bodies(const std::vector<std::optional<FrameState>>& keep) {
     const Model& m = *model_;
-    const SimulationDesc& sim = scene_.simulation;
     for (size_t i = 1; i < scene_.instances.size(); ++i) {
-        const auto& in = scene_.instances[i];
-        BodyDesc bd;
-        bd.integrator = sim.integrator;
-        bd.alpha = sim.alpha;
-        bd.beta = sim.beta;
-        bd.warping = warping_;
-        bd.rigid_kinematics = sim.rigid_kinematics;
-        bd.contact_samples = sim.contact_samples;
+        BodyDesc bd = body_desc();
         const std::optional<FrameState>* k = i - 1 < keep.size() ? &keep[i - 1] : nullptr;
-        if (k && *k && (*k)->floating && m.floating) {
-            const Eigen::Matrix3d R = (*k)->orientation.toRotationMatrix();
-            bd.transform.linear() = R;
-            bd.transform.translation() = (*k)->position - R * m.frame_com;
-            bd.linear_velocity = (*k)->velocity;
-            bd.angular_velocity = (*k)->angular_velocity;
-        } else {
-            const Eigen::Matrix3d R = rot(in.rotation);
-            const Eigen::Vector3d target = in.position ? *in.position : m.frame_com;
-            bd.transform.linear() = R;
-            bd.transform.translation() = target - R * m.frame_com;
-            if (m.floating) {
-                bd.linear_velocity = in.velocity;
-                bd.angular_velocity = in.angular_velocity;
-            }
-        }
+        if (k && *k && (*k)->floating && m.floating) place_at_frame(bd, **k, m);
+        else place_initial(bd, scene_.instances[i], m);
         auto b = world_.create_body(model_, bd);
         if (!b) return Status::error(scene_.path + ": instances[" + std::to_string(i) + "]: " + b.message());
         others_.push_back(*b);

@@ -34,7 +34,7 @@ TEST_CASE("vulkan: a soft body with a rigid core dropped on the ground, its core
     REQUIRE(rigid >= 0);
     auto run = [&](std::unique_ptr<hm::ReconstructionBackend> backend, std::vector<std::vector<float>>& frames,
                    Eigen::VectorXd& q_end) {
-        hm::World world(hm::WorldDesc{Eigen::Vector3d(0, -9.81, 0), nullptr, 1});
+        hm::World world(hm::WorldDesc{Eigen::Vector3d(0, -9.81, 0), nullptr, 1, {}});
         if (backend) world.set_backend(std::move(backend));
         auto ground = hm::Collider::plane(Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitY(), {0.6, 0.2});
         REQUIRE(ground.is_ok());
