@@ -6,6 +6,7 @@
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
 
+#include "hybridmodal/colliders.hpp"
 #include "hybridmodal/mesh.hpp"
 #include "hybridmodal/scene.hpp"
 #include "hybridmodal/status.hpp"
@@ -61,8 +62,65 @@ private:
 /// Rigid regions are NOT modelled as rigid bodies: their tets are a very stiff
 /// isotropic material, E_rigid = rigid_factor * (max E of the non-rigid tets),
 /// nu = 0.3, with their own rho (rigid_factor default 1e4).
+///
+/// CONTACT (docs/CONTACT.md, "Reference"; src/reference/reference_contact.cpp). The same
+/// colliders as the runtime (hm::Collider: plane, sphere, box, capsule, triangle mesh, each
+/// with Coulomb friction mu and restitution e), tested at every node of the tet boundary
+/// (or Desc::contact.nodes) against every collider, as unilateral node constraints with
+/// Coulomb friction, solved to a tolerance inside the linearly implicit step:
+///  1. the unconstrained step v* = A^-1 b (A = (1 + h alpha) M + (h beta + h^2) K(x0));
+///  2. detection: per tested node and collider, the swept query x0 -> x0 + h (v* - v_c)
+///     (v_c the collider's surface velocity) with the speculative margin; a contact gets
+///     a frame B = [n t1 t2] and the linear gap g(v) = phi0 + h n.(v - v_c) [m], where
+///     phi0 = n.(x0 - p) with the surface point p and normal n where the segment enters
+///     (or at the nearer end) — so a node fast enough to cross a thin collider in one step
+///     is caught;
+///  3. node impulses lambda = B [ln lt1 lt2] [N s] change the step's velocity by
+///     A^-1 J^T lambda, exactly as forces do in the implicit system (the Delassus matrix
+///     W = J A^-1 J^T from the step's own LDLT factor, dense, every contact coupled to every
+///     other through the whole body); the conditions, per contact:
+///       ln >= 0,  g >= -slop,  ln (g + slop) = 0            (unilateral, no adhesion)
+///       |lt| <= mu ln, and lt opposes the end-of-step slip when |lt| = mu ln (Coulomb,
+///       implicit: static friction holds exactly, sliding dissipates maximally),
+///     solved by projected Gauss-Seidel over the contacts (normal with the exact diagonal,
+///     friction in the isotropic metric of the tangential block's largest eigenvalue, then
+///     onto the disk), warm-started from the last step's impulses, sweeping until no
+///     impulse changes a velocity by more than tolerance * diag / h (or max_iterations);
+///  4. restitution: a contact whose unconstrained approach speed -u_n* exceeds the impact
+///     threshold (max(restitution_speed, 2 h |f_ext,i| / m_i)) and which would cross the
+///     surface this step leaves with u_n >= -e u_n* instead of a closing gap;
+///  5. the end positions are swept again; new contacts are added and the step re-solved
+///     (at most max_detection_passes).
+/// Energy: every contact impulse is dissipative (inelastic closing, kinetic friction
+/// against the slip, restitution e <= 1); only a penetration deeper than the slop at the
+/// start of a step (an initial overlap, or a curved surface's linearisation) is pushed
+/// out, in one step. Colliders are kinematic (set_collider_pose), never pushed.
 class CorotationalFem {
 public:
+    /// Contact settings of the reference (lengths as fractions of the mesh's bbox diagonal).
+    struct ContactDesc {
+        std::vector<Collider> colliders;     ///< kinematic shapes (empty: no contact)
+        std::vector<int32_t> nodes;          ///< tested nodes (empty: every node of the tet boundary)
+        double margin = 1e-3;                ///< speculative distance [fraction of diag], >= 0
+        double slop = 1e-4;                  ///< penetration left alone [fraction of diag], >= 0
+        double restitution_speed = 0;        ///< [m/s] impacts slower than this do not bounce (>= 0; the
+                                             ///< threshold is also at least 2 h |f_ext,i| / m_i per node)
+        int max_iterations = 2000;           ///< Gauss-Seidel sweeps per detection pass, >= 1
+        double tolerance = 1e-8;             ///< stop when a sweep changes no velocity by more than
+                                             ///< tolerance * diag / h [m/s] (> 0)
+        int max_detection_passes = 4;        ///< >= 1
+    };
+    /// What the last step's contact did.
+    struct ContactStats {
+        int candidates = 0;            ///< node-collider pairs detected (incl. speculative)
+        int active = 0;                ///< with a positive normal impulse
+        int sticking = 0, sliding = 0; ///< of the active ones
+        int iterations = 0;            ///< Gauss-Seidel sweeps over all detection passes
+        int passes = 0;                ///< detection passes
+        bool converged = true;         ///< the sweeps reached the tolerance in every pass
+        double max_penetration = 0;    ///< deepest tested node inside a collider at the end of the step [m]
+        double normal_impulse = 0;     ///< sum of ln [N s]
+    };
     struct Desc {
         std::vector<double> E, nu, rho;      ///< per tet ([Pa], -, [kg/m^3]); E, nu of rigid tets are replaced
         std::vector<uint8_t> anchored;       ///< per node: fixed at its rest position (empty: none)
@@ -71,6 +129,7 @@ public:
         double alpha = 0, beta = 0;          ///< Rayleigh damping C = alpha M + beta K(x)
         double rigid_factor = 1e4;           ///< E_rigid = rigid_factor * max deformable E
         double rigid_nu = 0.3;               ///< Poisson ratio of the rigid tets
+        ContactDesc contact;                 ///< colliders and contact settings (none by default)
     };
     /// The mesh should be valid (validate_tet_mesh). desc sizes must match it
     /// (E, nu, rho, rigid: one per tet or rigid empty; anchored: one per node or
@@ -87,6 +146,13 @@ public:
     /// One linearly implicit step of size h [s] with world nodal forces f_ext (3n, [N]).
     /// Returns an error (state unchanged) if the factorisation fails or the result is not finite.
     Status step(double h, const Eigen::VectorXd& f_ext);
+
+    /// Kinematic collider i: its pose now and its velocity over the next step (validated by
+    /// Collider::set_pose / set_velocity; an unknown index is an error; nothing changes on error).
+    Status set_collider_pose(size_t i, const ColliderPose& pose, const ColliderVelocity& velocity = {});
+    [[nodiscard]] const std::vector<Collider>& colliders() const;
+    [[nodiscard]] const std::vector<int32_t>& contact_nodes() const;  ///< the tested nodes
+    [[nodiscard]] const ContactStats& last_contact() const;            ///< of the last step
 
     [[nodiscard]] const Eigen::VectorXd& positions() const { return x_; }  ///< 3n world positions [m]
     [[nodiscard]] const Eigen::VectorXd& velocity() const { return v_; }   ///< 3n [m/s]

@@ -4,11 +4,14 @@
 #include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <string>
+#include <utility>
 
 #include "hybridmodal/fem.hpp"
 #include "hybridmodal/reference.hpp"
 #include "reference/polar.hpp"
+#include "reference/reference_contact.hpp"
 
 namespace hm::reference {
 
@@ -27,6 +30,13 @@ struct CorotationalFem::Impl {
     std::vector<double> Mvals;      // M_ff in A's storage order
     std::vector<int> slot;          // per tet, 144 entries (row-major 12x12): index into A's values or -1
     Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt;
+    // Contact (reference_contact.cpp).
+    std::vector<Collider> colliders;
+    std::vector<int32_t> contact_nodes;  // tested (free) nodes
+    CorotationalFem::ContactDesc contact;
+    double diag = 0;                     // rest bbox diagonal [m]
+    CorotationalFem::ContactStats last;
+    std::map<std::pair<int, int>, Eigen::Vector3d> warm;  // last step's impulses (warm start)
 
     // Polar rotation of F = Ds Dm^-1 of tet e at positions x.
     void element(const Eigen::VectorXd& x, size_t e, Eigen::Matrix3d& R) const {
@@ -65,6 +75,18 @@ Status validate(const TetMesh& mesh, const CorotationalFem::Desc& d) {
     for (const auto& t : mesh.tets)
         for (int a : t)
             if (a < 0 || a >= n) return fail("tet node index out of range");
+    const auto& c = d.contact;
+    if (!(c.margin >= 0) || !std::isfinite(c.margin)) return fail("contact.margin must be finite and >= 0");
+    if (!(c.slop >= 0) || !std::isfinite(c.slop)) return fail("contact.slop must be finite and >= 0");
+    if (!(c.restitution_speed >= 0) || !std::isfinite(c.restitution_speed))
+        return fail("contact.restitution_speed must be finite and >= 0 [m/s]");
+    if (c.max_iterations < 1) return fail("contact.max_iterations must be >= 1");
+    if (!(c.tolerance > 0) || !std::isfinite(c.tolerance)) return fail("contact.tolerance must be finite and > 0");
+    if (c.max_detection_passes < 1) return fail("contact.max_detection_passes must be >= 1");
+    for (size_t k = 0; k < c.nodes.size(); ++k)
+        if (c.nodes[k] < 0 || c.nodes[k] >= n)
+            return fail("contact.nodes[" + std::to_string(k) + "] = " + std::to_string(c.nodes[k]) +
+                        " is not a node (the mesh has " + std::to_string(n) + ")");
     for (size_t e = 0; e < nt; ++e) {
         if (!(d.rho[e] > 0) || !std::isfinite(d.rho[e]))
             return fail("rho must be finite and > 0 (tet " + std::to_string(e) + ")");
@@ -180,6 +202,23 @@ CorotationalFem::CorotationalFem(const TetMesh& mesh, const Desc& d) : impl_(std
             }
     }
     if (I.nf > 0) I.ldlt.analyzePattern(I.A);
+
+    // Contact: the tested nodes (tet boundary by default), never anchored ones.
+    I.colliders = d.contact.colliders;
+    I.contact = d.contact;
+    I.contact.colliders.clear();
+    Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = -lo;
+    for (const auto& p : mesh.nodes) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+    I.diag = n > 0 ? (hi - lo).norm() : 0.0;
+    std::vector<uint8_t> tested(n, 0);
+    if (d.contact.nodes.empty()) {
+        for (const auto& f : boundary_faces(mesh))
+            for (int32_t a : f) tested[a] = 1;
+    } else {
+        for (int32_t a : d.contact.nodes) tested[a] = 1;
+    }
+    for (int i = 0; i < n; ++i)
+        if (tested[i] && !anchored_[i]) I.contact_nodes.push_back(i);
 }
 
 CorotationalFem::~CorotationalFem() = default;
@@ -191,6 +230,23 @@ Result<CorotationalFem> CorotationalFem::create(const TetMesh& mesh, const Desc&
     if (!f.status()) return f.status();
     return f;
 }
+
+Status CorotationalFem::set_collider_pose(size_t i, const ColliderPose& pose, const ColliderVelocity& velocity) {
+    auto& cols = impl_->colliders;
+    if (i >= cols.size())
+        return Status::error("CorotationalFem::set_collider_pose: no collider " + std::to_string(i) + " (there are " +
+                             std::to_string(cols.size()) + ")");
+    Collider c = cols[i];
+    if (auto st = c.set_pose(pose); !st) return Status::error("CorotationalFem::set_collider_pose: " + st.message());
+    if (auto st = c.set_velocity(velocity); !st)
+        return Status::error("CorotationalFem::set_collider_pose: " + st.message());
+    cols[i] = std::move(c);
+    return Status::ok();
+}
+
+const std::vector<Collider>& CorotationalFem::colliders() const { return impl_->colliders; }
+const std::vector<int32_t>& CorotationalFem::contact_nodes() const { return impl_->contact_nodes; }
+const CorotationalFem::ContactStats& CorotationalFem::last_contact() const { return impl_->last; }
 
 std::vector<Eigen::Vector3d> CorotationalFem::node_positions() const {
     std::vector<Eigen::Vector3d> p(x_.size() / 3);
@@ -260,8 +316,32 @@ Status CorotationalFem::step(double h, const Eigen::VectorXd& f_ext) {
     if (!vf.allFinite())
         return Status::error(
             "CorotationalFem::step: the solve produced non-finite values; state left unchanged");
-    v_.setZero();
-    for (int k = 0; k < I.nf; ++k) v_[I.dof_of_free[k]] = vf[k];
+    Eigen::VectorXd v = Eigen::VectorXd::Zero(x_.size());
+    for (int k = 0; k < I.nf; ++k) v[I.dof_of_free[k]] = vf[k];
+    ContactStats cstats;
+    if (!I.colliders.empty() && !I.contact_nodes.empty()) {
+        detail::ContactStep cs;
+        cs.h = h;
+        cs.margin = I.contact.margin * I.diag;
+        cs.slop = I.contact.slop * I.diag;
+        cs.restitution_speed = I.contact.restitution_speed;
+        cs.velocity_tol = I.contact.tolerance * std::max(I.diag, 1e-12) / h;
+        cs.max_iterations = I.contact.max_iterations;
+        cs.warm = &I.warm;
+        cs.max_passes = I.contact.max_detection_passes;
+        cs.x0 = &x_;
+        cs.f_ext = &f_ext;
+        cs.lumped = &lumped_;
+        cs.free_of_dof = &I.free_of_dof;
+        cs.nf = I.nf;
+        cs.solve = [&I](const Eigen::MatrixXd& X) -> Eigen::MatrixXd { return I.ldlt.solve(X); };
+        detail::solve_node_contacts(cs, I.contact_nodes, I.colliders, v, cstats);
+        if (!v.allFinite())
+            return Status::error(
+                "CorotationalFem::step: the contact solve produced non-finite values; state left unchanged");
+    }
+    I.last = cstats;
+    v_ = std::move(v);
     x_ += h * v_;
     return Status::ok();
 }
