@@ -7,6 +7,11 @@
 // constraints. Per case: whether the run stays finite, whether the energy
 // stays bounded, the largest node rotation |w|, and the error against the
 // co-rotational reference where the reference can run the same case.
+//
+// Contact rows (group "contact"): the same box, free, on a ground plane (the reference
+// has the same colliders, docs/CONTACT.md "Reference"): resting, sliding down a 30 degree
+// incline, high-speed impacts, and a heavy rigid top layer on soft flesh resting on the
+// ground. Stacking (two bodies) is not covered: the reference simulates one body.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -51,6 +56,10 @@ struct Case {
     int cap = -2;
     bool face_drive = false;   ///< with twist: drive the tip face nodes by hard position constraints (no rigid block)
     double alpha = 0;          ///< Rayleigh mass damping (both solvers)
+    /// Contact rows: "" (none), "rest", "incline", "impact", "heavy-rigid" (run_contact_case).
+    std::string contact;
+    double mu = 0.5;           ///< contact: friction of the ground
+    double speed = 0;          ///< contact "impact": downward speed at the start [m/s]
 };
 
 struct Outcome {
@@ -97,7 +106,10 @@ std::string verdict(const Outcome& o) {
     return "ok";
 }
 
+Outcome run_contact_case(const Case& k);
+
 Outcome run_case(const Case& k) {
+    if (!k.contact.empty()) return run_contact_case(k);
     Outcome o;
     o.c = k;
     const double L = 1.0 * k.scale, W = 0.2 * k.scale;
@@ -296,6 +308,187 @@ Outcome run_case(const Case& k) {
     return o;
 }
 
+// Centre of the nodes (uniform weights) of one recorded frame.
+Eigen::Vector3d node_centre(const std::vector<Eigen::Vector3d>& x, const std::vector<int>* only = nullptr) {
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    if (only) {
+        for (int i : *only) c += x[i];
+        return only->empty() ? c : Eigen::Vector3d(c / static_cast<double>(only->size()));
+    }
+    for (const auto& p : x) c += p;
+    return x.empty() ? c : Eigen::Vector3d(c / static_cast<double>(x.size()));
+}
+
+// The contact rows: the atlas box (1.0 x 0.2 x 0.2 m), free, over a ground plane through the
+// origin, run by both solvers with the scene's collider. Energy: E - W_in (kinetic + elastic
+// minus the work of gravity) must not rise above its start by more than 10 % of
+// E_0 + W_in,max (E_0 the initial kinetic energy). The note gives the deepest node below the
+// plane per solver and, per case, the quantity with a closed form (incline: the sliding
+// acceleration; impact: whether any node ends below the plane; heavy-rigid: the rigid
+// layer's height).
+Outcome run_contact_case(const Case& k) {
+    Outcome o;
+    o.c = k;
+    const double L = 1.0, W = 0.2;
+    auto box = make_box_tet_mesh(k.cells_x, 2, 2, Eigen::Vector3d(L, W, W));
+    if (!box) {
+        o.failure = box.message();
+        return o;
+    }
+    const TetMesh& mesh = *box;
+    SceneDesc s;
+    s.materials["m"] = Material{k.E, k.nu, k.rho};
+    s.materials["heavy"] = Material{k.E, 0.3, 10 * k.rho};
+    std::vector<int> rigid_nodes;
+    if (k.contact == "heavy-rigid") {  // the top cell layer rigid, 10x denser than the flesh
+        RegionDesc rig;
+        rig.name = "heavy";
+        rig.kind = RegionKind::Rigid;
+        rig.material = "heavy";
+        rig.select.type = RegionSelect::Type::Box;
+        rig.select.box = {Eigen::Vector3d(-1e9, 0.5 * W + 1e-9, -1e9), Eigen::Vector3d(1e9, 1e9, 1e9)};
+        s.regions.push_back(rig);
+        for (int i = 0; i < static_cast<int>(mesh.nodes.size()); ++i)
+            if (mesh.nodes[i].y() > W - 1e-9) rigid_nodes.push_back(i);
+    }
+    RegionDesc r;
+    r.name = "body";
+    r.material = "m";
+    r.modes = k.modes;
+    s.regions.push_back(r);
+    s.lumped_mass = true;
+    s.simulation.dt = k.dt;
+    s.simulation.alpha = k.alpha;
+    const Eigen::Vector3d g(0, -9.81, 0);
+    s.simulation.gravity = g;
+    ColliderDesc ground;
+    ground.type = ColliderDesc::Type::Plane;
+    ground.friction = k.mu;
+    const double theta = k.contact == "incline" ? M_PI / 6 : 0.0;
+    ground.normal = Eigen::Vector3d(-std::sin(theta), std::cos(theta), 0);  // rises towards +x
+    s.colliders.push_back(ground);
+    // Start: lying on its long side, the bottom face 1 mm above the plane and parallel to it
+    // (turned with the incline); the impact starts 1 m up with the given speed. The centre of
+    // mass is placed once the model is baked (the heavy layer moves it up).
+    const double gap = k.contact == "impact" ? 1.0 : 1e-3;
+    s.initial.rotation = Eigen::Vector3d(0, 0, theta);
+    s.initial.velocity = Eigen::Vector3d(0, -k.speed, 0);
+    const Eigen::Matrix3d R0 = Eigen::AngleAxisd(theta, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    const Eigen::Vector3d bottom_rest(0.5 * L, 0, 0.5 * W), bottom_world = Eigen::Vector3d(0, 0, 0.5 * W) + gap * ground.normal;
+    SceneCase sc = SceneCase::from_memory(s, mesh, k.group + ":" + k.label);
+    auto model = bake_case(sc, Knobs{}, nullptr);
+    if (!model) {
+        o.failure = "bake: " + model.message();
+        return o;
+    }
+    const Model& m = **model;
+    sc.scene.initial.position = bottom_world + R0 * (m.frame_com - bottom_rest);
+    const int tip = tip_node(m);
+    o.total_modes = m.total_modes;
+    o.free_dofs = m.free_dofs();
+    auto plane = make_collider(ground);
+    if (!plane) {
+        o.failure = plane.message();
+        return o;
+    }
+    auto deepest = [&](const metrics::Trajectory& tr) {
+        double d = 0;
+        for (const auto& fr : tr)
+            for (const auto& p : fr) d = std::max(d, -plane->signed_distance(p));
+        return d / m.bbox_diagonal;
+    };
+    const Eigen::Vector3d down = -Eigen::Vector3d(std::cos(theta), std::sin(theta), 0);
+    auto slide_acceleration = [&](const metrics::Trajectory& tr) {  // from the node centre, 2nd half
+        const size_t n = tr.size();
+        if (n < 8) return 0.0;
+        const size_t a = n / 2, b = n - 1;
+        const double va = (node_centre(tr[a]) - node_centre(tr[a - 1])).dot(down) / k.dt;
+        const double vb = (node_centre(tr[b]) - node_centre(tr[b - 1])).dot(down) / k.dt;
+        return (vb - va) / ((b - a) * k.dt);
+    };
+
+    RunOptions ro;
+    ro.frames = k.steps;
+    ro.measure_w = true;
+    const auto t0 = std::chrono::steady_clock::now();
+    auto run = run_reduced(sc, *model, Knobs{}, ro);
+    o.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() / k.steps;
+    if (!run) {
+        o.failure = "run: " + run.message();
+        return o;
+    }
+    o.ran = true;
+    o.finite = run->finite;
+    o.failure = run->failure;
+    o.max_w = run->max_w;
+    o.max_w_def = run->max_w_deformable;
+    o.boundary = run->max_boundary_deviation;
+    o.volume = run->max_abs_volume_change;
+    o.residual = run->max_constraint_residual;
+    o.distortion = run->max_rigid_distortion;
+    // Energy: W_in(t) = sum_i m_i g.(x_i(t) - x_i(0)) from the node trajectory and the lumped masses.
+    std::vector<double> mass(m.rest_positions.size(), 0.0);
+    for (size_t i = 0; i < mass.size(); ++i)
+        for (const auto& [reg, l] : m.node_copies[i]) mass[i] += m.regions[reg].node_mass[l];
+    const Eigen::Vector3d start = *sc.scene.initial.position;
+    std::vector<Eigen::Vector3d> x_start(m.rest_positions.size());
+    for (size_t i = 0; i < x_start.size(); ++i) x_start[i] = start + R0 * (m.rest_positions[i] - m.frame_com);
+    const auto& E = run->mech_energy;
+    if (!E.empty() && E.size() == run->nodes.size()) {
+        const double e0 = 0.5 * m.frame_mass * k.speed * k.speed;
+        double gain = -1e300, wmax = 0;
+        bool finite_e = true;
+        for (size_t st = 0; st < E.size(); ++st) {
+            double w = 0;
+            for (size_t i = 0; i < mass.size(); ++i) w += mass[i] * g.dot(run->nodes[st][i] - x_start[i]);
+            finite_e = finite_e && std::isfinite(E[st]);
+            gain = std::max(gain, E[st] - w - e0);
+            wmax = std::max(wmax, w);
+        }
+        o.energy_ratio = gain / std::max(e0 + wmax, 1e-300);
+        o.energy_kind = "max gain / (E_0 + W_in)";
+        o.bounded = o.finite && finite_e && o.energy_ratio <= kEnergySlack - 1;
+    }
+    for (const auto& fr : run->nodes) o.tip_disp = std::max(o.tip_disp, (fr[tip] - x_start[tip]).norm() / L);
+    std::ostringstream note;
+    note << "max depth / diag: reduced " << g3(deepest(run->nodes));
+    if (o.finite) {
+        ReferenceOptions rf;
+        rf.frames = k.steps;
+        auto ref = run_reference(sc, m.tet_region, rf);
+        if (ref && ref->steps > 0) {
+            note << ", reference " << g3(deepest(ref->nodes));
+            auto cmp = compare(m, *run, *ref, tip);
+            if (cmp) {
+                o.rms = cmp->rms_mean;
+                o.max_node = cmp->max_node;
+                o.tip = cmp->tip_max;
+                if (o.tip_disp > 1e-9) o.tip_rel = cmp->tip_max * m.bbox_diagonal / (o.tip_disp * L);
+                o.ref_volume = cmp->ref_max_abs_volume_change;
+            }
+            if (k.contact == "incline") {
+                const double exact = 9.81 * std::max(0.0, std::sin(theta) - k.mu * std::cos(theta));
+                note << "; slide acceleration [m/s^2]: reduced " << g3(slide_acceleration(run->nodes)) << ", reference "
+                     << g3(slide_acceleration(ref->nodes)) << ", Coulomb " << g3(exact);
+            }
+            if (k.contact == "heavy-rigid" && !run->nodes.empty() && !ref->nodes.empty())
+                note << "; rigid layer top y [m] at the end: reduced " << g3(node_centre(run->nodes.back(), &rigid_nodes).y())
+                     << ", reference " << g3(node_centre(ref->nodes.back(), &rigid_nodes).y()) << " (rest height " << g3(W) << ")";
+            if (!run->nodes.empty() && !ref->nodes.empty()) {
+                const Eigen::Vector3d c0 = node_centre(x_start);
+                note << "; node centre moved [m]: reduced " << g3((node_centre(run->nodes.back()) - c0).norm())
+                     << ", reference " << g3((node_centre(ref->nodes.back()) - c0).norm());
+            }
+            if (!ref->finite) note << "; reference stopped: " << ref->failure;
+        } else if (!ref) {
+            note << "; reference: " << ref.message();
+        }
+    }
+    o.note = note.str() + "; ";
+    o.verdict = verdict(o);
+    return o;
+}
+
 std::vector<Case> cases(int frames) {
     std::vector<Case> v;
     Case b;
@@ -366,6 +559,28 @@ std::vector<Case> cases(int frames) {
         c.conflict = true;
         c.reference = false;
     });
+    // Contact (both solvers with the ground plane; no stacking: the reference runs one body).
+    add("contact", "resting on a plane (1 mm drop, mu 0.5)", [](Case& c) {
+        c.contact = "rest";
+        c.alpha = 2.0;
+    });
+    for (double mu : {0.3, 0.7})
+        add("contact", "30 deg incline, mu " + g3(mu), [=](Case& c) {
+            c.contact = "incline";
+            c.mu = mu;
+            c.steps = 100;
+        });
+    for (double speed : {10.0, 100.0})
+        add("contact", "impact at " + g3(speed) + " m/s (" + g3(speed * 0.01 / 0.2) + "x thickness per step)", [=](Case& c) {
+            c.contact = "impact";
+            c.speed = speed;
+            c.alpha = 2.0;
+        });
+    add("contact", "heavy rigid top layer (10x rho) on soft flesh (E 1e5), resting", [](Case& c) {
+        c.contact = "heavy-rigid";
+        c.E = 1e5;
+        c.alpha = 2.0;
+    });
     return v;
 }
 
@@ -433,7 +648,7 @@ void add_atlas(CLI::App& app, int& rc) {
     c->add_option("--json", a->json, "write the results as JSON");
     c->add_option("--md", a->md, "write the Markdown table");
     c->add_option("--frames", a->frames, "steps per case (default 200; dt cases cover 2 s)");
-    c->add_option("--only", a->only, "run only this group (base, nu, E, dt, force, twist, turn, scale, modes, constraints)");
+    c->add_option("--only", a->only, "run only this group (base, nu, E, dt, force, twist, turn, bend, face-bend, face-twist, scale, modes, constraints, contact)");
     c->add_option("--modes", a->modes, "override every case's mode count");
     c->add_option("--cap", a->cap, "override the constrained interface-node cap");
     c->add_flag("--quiet", a->quiet, "no progress on stderr");

@@ -14,8 +14,13 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 
+// The one body's initial state: the single element of "instances", else "initial".
+const InitialState& scene_initial(const SceneDesc& scene) {
+    return scene.instances.size() == 1 ? scene.instances[0] : scene.initial;
+}
+
 Eigen::Isometry3d initial_transform(const SceneDesc& scene, const Model& m) {
-    const auto& in = scene.initial;
+    const auto& in = scene_initial(scene);
     const double angle = in.rotation.norm();
     const Eigen::Matrix3d R =
         angle > 0 ? Eigen::AngleAxisd(angle, in.rotation / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();
@@ -34,20 +39,34 @@ int nearest_node(const std::vector<Eigen::Vector3d>& X, const Eigen::Vector3d& p
     return best;
 }
 
-// The co-rotational reference has no contact and simulates one body: a scene with
-// colliders or several instances cannot be compared, so its runs are refused (rather than
-// silently comparing a contact-free run). The message names the scene and the key.
-Status check_single_body_no_contact(const SceneDesc& s, const char* who) {
+// The co-rotational reference simulates one body: a scene with several instances cannot be
+// compared, so its runs are refused (rather than silently comparing body 0 alone). The
+// message names the scene and the key. Colliders are fine: both solvers get them.
+Status check_single_body(const SceneDesc& s, const char* who) {
     const std::string file = s.path.empty() ? std::string("scene") : s.path;
-    if (!s.colliders.empty())
-        return Status::error(std::string(who) + ": " + file + ": colliders: the scene has " +
-                             std::to_string(s.colliders.size()) +
-                             " collider(s); the co-rotational reference has no contact (use `simulate`)");
     if (s.instances.size() > 1)
         return Status::error(std::string(who) + ": " + file + ": instances: the scene has " +
                              std::to_string(s.instances.size()) +
-                             " bodies; the comparison runs one body (use `simulate`)");
+                             " bodies; the co-rotational reference simulates one body, so the comparison runs "
+                             "one (use `simulate` for several)");
     return Status::ok();
+}
+
+// The scene's colliders, in order, built as `simulate` builds them (make_collider reads
+// mesh files); errors start with `who` and the collider's JSON path.
+Result<std::vector<Collider>> scene_colliders(const SceneDesc& s, const char* who) {
+    std::vector<Collider> out;
+    out.reserve(s.colliders.size());
+    for (size_t i = 0; i < s.colliders.size(); ++i) {
+        const ColliderDesc& d = s.colliders[i];
+        auto c = make_collider(d);  // prefixes d.where ("<scene>: colliders[i]") when set
+        if (!c)
+            return Status::error(std::string(who) + ": " +
+                                 (d.where.empty() ? "colliders[" + std::to_string(i) + "]: " : std::string()) +
+                                 c.message());
+        out.push_back(std::move(c.value()));
+    }
+    return out;
 }
 
 bool finite_vec(const std::vector<Eigen::Vector3d>& x) {
@@ -164,7 +183,9 @@ double max_node_rotation(const Model& m, const Eigen::VectorXd& q, bool deformab
 
 Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const Knobs& k, const RunOptions& o) {
     if (!model) return Result<ReducedRun>::failure("run_reduced: no model");
-    if (auto st = check_single_body_no_contact(c.scene, "run_reduced"); !st) return st;
+    if (auto st = check_single_body(c.scene, "run_reduced"); !st) return st;
+    auto colliders = scene_colliders(c.scene, "run_reduced");
+    if (!colliders) return colliders.status();
     const Model& m = *model;
     const SceneDesc scene = apply_knobs(c.scene, k, nullptr);
     const SimulationDesc& sim = scene.simulation;
@@ -192,9 +213,13 @@ Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const 
         bd.alpha = sim.alpha;
         bd.beta = sim.beta;
         bd.warping = sim.warping;
-    bd.rigid_kinematics = sim.rigid_kinematics;
-        bd.linear_velocity = scene.initial.velocity;
-        bd.angular_velocity = scene.initial.angular_velocity;
+        bd.rigid_kinematics = sim.rigid_kinematics;
+        bd.contact_samples = sim.contact_samples;
+        bd.linear_velocity = scene_initial(scene).velocity;
+        bd.angular_velocity = scene_initial(scene).angular_velocity;
+        for (size_t i = 0; i < colliders->size(); ++i)
+            if (auto id = world.add_collider((*colliders)[i]); !id)
+                return Status::error("run_reduced: colliders[" + std::to_string(i) + "]: " + id.message());
         auto body = world.create_body(model, bd);
         if (!body) return body.status();
         if (o.setup)
@@ -344,11 +369,16 @@ Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const 
 }
 
 Result<ReferenceRun> run_reference(const SceneCase& c, const std::vector<int32_t>& tet_region, const ReferenceOptions& o) {
-    if (auto st = check_single_body_no_contact(c.scene, "run_reference"); !st) return st;
+    if (auto st = check_single_body(c.scene, "run_reference"); !st) return st;
     SceneDesc scene = c.scene;
     if (o.lumped) scene.lumped_mass = *o.lumped;
     auto desc = reference::CorotationalFem::from_scene(c.mesh, scene, tet_region);
     if (!desc) return desc.status();
+    // Contact: the scene's colliders, tested at the tet-boundary nodes (the runtime's default
+    // samples; with "contact_samples": "render_surface" the reduced run tests other points).
+    auto colliders = scene_colliders(scene, "run_reference");
+    if (!colliders) return colliders.status();
+    desc->contact.colliders = std::move(colliders.value());
     reference::CorotationalFem ref(c.mesh, *desc);
     if (!ref.status()) return ref.status();
     const int n = static_cast<int>(c.mesh.nodes.size());
@@ -365,7 +395,7 @@ Result<ReferenceRun> run_reference(const SceneCase& c, const std::vector<int32_t
         Eigen::Vector3d com = Eigen::Vector3d::Zero();
         for (int i = 0; i < n; ++i) mass += ref.lumped_mass()[i], com += ref.lumped_mass()[i] * c.mesh.nodes[i];
         com /= mass;
-        const auto& in = scene.initial;
+        const auto& in = scene_initial(scene);
         const double angle = in.rotation.norm();
         const Eigen::Matrix3d R =
             angle > 0 ? Eigen::AngleAxisd(angle, in.rotation / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();

@@ -14,8 +14,10 @@
 //    when a scene has orient actions, the error figures come from a second
 //    reduced run with the orient actions skipped too (`orient_skipped`).
 //
-// Contact: the reference has none and runs one body, so run_reduced and run_reference
-// refuse a scene with colliders or more than one instance (an error naming the key).
+// Contact: both runs get the scene's colliders (built with make_collider, mesh files
+// read; the reference tests its tet-boundary nodes, docs/CONTACT.md "Reference"). The
+// reference runs one body, so run_reduced and run_reference refuse a scene with more
+// than one instance (an error naming the key); a single instance is that body.
 #pragma once
 #include <functional>
 #include <map>
