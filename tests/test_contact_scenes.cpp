@@ -125,3 +125,41 @@ TEST_CASE("simulate: a bad collider is an error naming its JSON path") {
     CHECK_MESSAGE(b.out.find("missing_mesh.json: colliders[1]") != std::string::npos, b.out);
     CHECK_MESSAGE(b.out.find("no_such_ground.obj") != std::string::npos, b.out);
 }
+
+TEST_CASE("tradeoff: a one-body contact scene is compared with the contact reference; several instances are refused") {
+    // One soft box (bar1) dropped 5 cm onto the plane: the reference has the plane too, so the
+    // errors are finite and small (the two solvers agree on where the box rests: under 5 % of
+    // the diagonal). The two-box scene above is refused with a message naming "instances".
+    const std::string one = write_scene("one_box.json", R"([{"type": "plane", "point": [0, 0, 0], "normal": [0, 1, 0], "friction": 0.8}])");
+    {  // the helper writes two instances; keep the first only
+        std::ifstream in(one);
+        std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+        const std::string two = R"("instances": [{"position": [0, 0.15, 0]}, {"position": [0, 0.6, 0], "rotation": [0, 1.5707963, 0]}],)";
+        const auto at = text.find(two);
+        REQUIRE(at != std::string::npos);
+        text.replace(at, two.size(), R"("instances": [{"position": [0, 0.15, 0]}],)");
+        std::ofstream(one) << text;
+    }
+    const std::string json = tmp_path("hm_contact_scenes/one_box_tradeoff.json");
+    const auto r = run_tool("tradeoff " + one + " --frames 40 --reps 1 --modes 10 --quiet --json " + json);
+    REQUIRE_MESSAGE(r.status == 0, r.out);
+    std::ifstream f(json);
+    REQUIRE(f.good());
+    const auto j = nlohmann::json::parse(f);
+    int rows = 0;
+    REQUIRE(j.contains("rows"));
+    for (const auto& row : j["rows"]) {
+        if (!row.value("ok", false) || row.value("knob", std::string()) != "modes") continue;
+        REQUIRE(row["rms_mean"].is_number());  // a NaN would be written as null
+        const double rms = row["rms_mean"].get<double>();
+        ++rows;
+        CHECK(rms > 0);
+        CHECK(rms < 0.05);
+    }
+    CHECK(rows > 0);
+
+    const std::string two = write_scene("two_boxes.json", R"([{"type": "plane", "point": [0, 0, 0], "normal": [0, 1, 0]}])");
+    const auto t = run_tool("tradeoff " + two + " --frames 5 --reps 1 --modes 10 --quiet");
+    CHECK(t.status == 1);
+    CHECK_MESSAGE(t.out.find("instances: the scene has 2 bodies") != std::string::npos, t.out);
+}

@@ -574,6 +574,8 @@ Evaluator::Evaluator(const SceneCase& c, int frames, int timing_reps) : c_(c), f
 }
 
 Status Evaluator::init() {
+    // Refused before any bake: the comparison needs one body (the reference simulates one).
+    if (auto st = check_single_body(c_.scene, "reference comparison"); !st) return st;
     auto m = bake_case(c_, Knobs{}, nullptr);
     if (!m) return m.status();
     base_ = *m;
