@@ -26,6 +26,16 @@ endif()
 # viewer is built (GLFW found) and xvfb-run is installed.
 if(HM_VIEWER_BUILT)
   find_program(XVFB_RUN xvfb-run)
+  # The viewer's simulation layer headless (ViewerSim, CPU backend, no window): a dragged
+  # free body thrown onto the ground (tests/viewer/test_viewer_throw.cpp, docs/VIEWER.md).
+  # (ViewerSim bakes through the tool's model cache, compiled in here as in the tool.)
+  add_executable(viewer_sim_tests main.cpp viewer/test_viewer_throw.cpp ${CMAKE_SOURCE_DIR}/src/cli/model_cache.cpp)
+  target_include_directories(viewer_sim_tests PRIVATE ${CMAKE_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_options(viewer_sim_tests PRIVATE ${HM_WARNINGS})
+  target_compile_definitions(viewer_sim_tests PRIVATE HM_SCENE_DIR="${CMAKE_SOURCE_DIR}/scenes")
+  target_link_libraries(viewer_sim_tests PRIVATE hybridmodal_viewer doctest::doctest)
+  add_test(NAME viewer_sim COMMAND viewer_sim_tests)
+  set_tests_properties(viewer_sim PROPERTIES TIMEOUT 300)
   add_executable(check_viewer_run viewer/check_viewer_run.cpp)
   target_compile_options(check_viewer_run PRIVATE ${HM_WARNINGS})
   target_link_libraries(check_viewer_run PRIVATE nlohmann_json::nlohmann_json)

@@ -145,10 +145,13 @@ Status ViewerApp::init() {
 }
 
 void ViewerApp::follow_body() {
-    // A free body: the camera target moves with its centre of mass (F toggles).
+    // A free body: the camera target moves with its centre of mass (F toggles). Not while a
+    // drag holds it: the drag target is the mouse ray on a plane seen by this camera, so a
+    // camera moving with the body would move the target with it, and the body would run away
+    // from the mouse (and be thrown too hard). After the release it follows the flight again.
     auto fr = sim->world().frame(sim->body());
     if (!fr || !fr->floating) return;
-    if (follow && have_com) camera.target += fr->position - last_com;
+    if (follow && have_com && mouse != Mouse::Drag) camera.target += fr->position - last_com;
     last_com = fr->position;
     have_com = true;
 }
@@ -195,6 +198,7 @@ Status ViewerApp::simulate(double real_dt) {
     }
     if (single_step) steps += 1, single_step = false;
     if (steps == 0) return Status::ok();
+    sim->spread_drag(steps);  // a hard drag moves its node at the mouse's speed in each of them
     const auto t0 = Clock::now();
     for (int i = 0; i < steps; ++i) {
         if (auto st = sim->step(); !st) {

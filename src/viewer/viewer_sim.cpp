@@ -209,6 +209,12 @@ Status ViewerSim::step() {
             }
         }
     }
+    if (dragging() && drag_applied_ != drag_target_) {
+        // This step's share of the mouse's motion since the last step (spread_drag).
+        drag_applied_ += (drag_target_ - drag_applied_) / drag_steps_left_;
+        if (auto st = world_.set_constraint_target(user_c_, drag_applied_); !st) return st;
+    }
+    drag_steps_left_ = std::max(1, drag_steps_left_ - 1);
     if (auto st = world_.step(h); !st) {
         last_error_ = st.message();
         return st;
@@ -247,6 +253,7 @@ Status ViewerSim::add_drag_constraint() {
     auto c = world_.add_position_constraint(body_, drag_node_, drag_target_, drag_soft_ ? kSoftDrag : 0.0);
     if (!c) return c.status();
     user_c_ = *c;
+    drag_applied_ = drag_target_;
     return Status::ok();
 }
 
@@ -267,8 +274,9 @@ Status ViewerSim::begin_drag(int node, const Eigen::Vector3d& target, bool soft)
 
 Status ViewerSim::move_drag(const Eigen::Vector3d& target) {
     if (!dragging()) return Status::ok();
-    drag_target_ = target;
-    return world_.set_constraint_target(user_c_, target);
+    if (!target.allFinite()) return Status::error("move_drag: non-finite target");
+    drag_target_ = target;  // the constraint follows in step() (spread_drag)
+    return Status::ok();
 }
 
 Eigen::Matrix3d ViewerSim::model_to_world_rotation() const {

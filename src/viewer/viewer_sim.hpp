@@ -5,6 +5,7 @@
 // constraints, reset, and live mode-count changes (a rebake in a background
 // thread, then the body is swapped keeping its floating frame).
 #pragma once
+#include <algorithm>
 #include <atomic>
 #include <functional>
 #include <memory>
@@ -43,12 +44,22 @@ public:
 
     // ---- user manipulation (one at a time) --------------------------------------------
     /// Position constraint on `node`, its target at `target` (world). Stops the scene's actions.
+    /// The constraint wakes a sleeping body (World::add_position_constraint).
     Status begin_drag(int node, const Eigen::Vector3d& target, bool soft);
+    /// The drag's new target. The constraint's target gets there over the steps that
+    /// spread_drag() announced (one drawn frame's), linearly, so that a hard drag moves the
+    /// node at the mouse's speed in every step (not a jump in the first step of a frame and
+    /// standing still in the others, which would leave it at rest on release).
     Status move_drag(const Eigen::Vector3d& target);
+    /// The next `steps` steps (a frame's) move the drag constraint's target to drag_target()
+    /// linearly; afterwards (and by default) each step goes all the way.
+    void spread_drag(int steps) { drag_steps_left_ = std::max(1, steps); }
     /// Orientation constraint on rigid region `region`, starting at its current rotation.
     Status begin_twist(int region);
     /// Rotation by `angle` about the world axis `axis` (unit) on top of the start rotation.
     Status set_twist(double angle, const Eigen::Vector3d& axis);
+    /// Lets go: the constraint is removed and nothing else changes, so a free body keeps the
+    /// velocity the drag gave it (a quick drag and release throws it; docs/VIEWER.md, "Throwing").
     void end_manipulation();
     [[nodiscard]] bool dragging() const { return drag_node_ >= 0; }
     [[nodiscard]] bool twisting() const { return twist_region_ >= 0; }
@@ -126,7 +137,9 @@ private:
 
     int drag_node_ = -1;
     bool drag_soft_ = false;
-    Eigen::Vector3d drag_target_ = Eigen::Vector3d::Zero();
+    Eigen::Vector3d drag_target_ = Eigen::Vector3d::Zero();   ///< where the mouse is
+    Eigen::Vector3d drag_applied_ = Eigen::Vector3d::Zero();  ///< the constraint's target now
+    int drag_steps_left_ = 1;  ///< steps over which drag_applied_ reaches drag_target_
     int twist_region_ = -1;
     Eigen::Vector3d twist_start_ = Eigen::Vector3d::Zero(), twist_target_ = Eigen::Vector3d::Zero();
     ConstraintId user_c_;
