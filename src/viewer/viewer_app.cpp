@@ -483,6 +483,18 @@ int run_view(const ViewOptions& o) {
     const int constraints = app.sim->constraints_created();
     const int rebakes = app.sim->rebakes();
     const VkExtent2D extent = app.swapchain->extent();
+    // Body 0 at the end: its floating frame (free bodies) and its lowest node's y.
+    nlohmann::json body = nlohmann::json::object();
+    if (auto fr = app.sim->world().frame(app.sim->body()); fr && fr->floating) {
+        body["position"] = {fr->position.x(), fr->position.y(), fr->position.z()};
+        body["velocity"] = {fr->velocity.x(), fr->velocity.y(), fr->velocity.z()};
+        body["angular_velocity"] = {fr->angular_velocity.x(), fr->angular_velocity.y(), fr->angular_velocity.z()};
+    }
+    if (std::vector<Eigen::Vector3d> x; app.sim->world().node_positions(app.sim->body(), x) && !x.empty()) {
+        double lowest = x[0].y();
+        for (const auto& p : x) lowest = std::min(lowest, p.y());
+        body["lowest_y"] = lowest;
+    }
     app.shutdown();
     app.clean_shutdown = true;
     const double n = std::max(1, app.frames_drawn);
@@ -505,6 +517,10 @@ int run_view(const ViewOptions& o) {
     out["dragged_node"] = app.dragged_node;
     out["dragged_node_displacement"] = app.drag_displacement;
     out["max_dragged_node_displacement"] = app.max_drag_displacement;
+    const Eigen::Vector3d& rv = app.release_velocity;
+    out["release_velocity"] = {rv.x(), rv.y(), rv.z()};
+    out["max_release_speed"] = app.max_release_speed;
+    out["body"] = body;
     out["screenshots"] = app.screenshots_written;
     out["step_error"] = app.step_error;
     out["validation"] = o.validation;

@@ -118,7 +118,13 @@ void ViewerApp::end_mouse() {
         twist_angle = Eigen::AngleAxisd(R(w) * R(twist_start).transpose()).angle();
         max_twist_angle = std::max(max_twist_angle, twist_angle);
     }
+    const bool drag = mouse == Mouse::Drag && sim->dragging();
     if (mouse == Mouse::Drag || mouse == Mouse::Twist) sim->end_manipulation();
+    if (drag)  // what a free body was let go with (docs/VIEWER.md, "Throwing")
+        if (auto fr = sim->world().frame(sim->body()); fr && fr->floating) {
+            release_velocity = fr->velocity;
+            max_release_speed = std::max(max_release_speed, fr->velocity.norm());
+        }
     mouse = Mouse::None;
 }
 

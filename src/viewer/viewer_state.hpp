@@ -105,6 +105,8 @@ public:
     // summary
     int frames_drawn = 0, drags = 0, twists = 0, dragged_node = -1;
     double drag_displacement = 0, max_drag_displacement = 0;
+    Eigen::Vector3d release_velocity = Eigen::Vector3d::Zero();  ///< a free body's frame velocity at the last drag's release [m/s]
+    double max_release_speed = 0;                                ///< the largest of those speeds [m/s]
     Eigen::Vector3d twist_start = Eigen::Vector3d::Zero();
     double twist_angle = 0, max_twist_angle = 0;  ///< [rad] the rigid part turned by the last / largest twist
     std::vector<std::string> pending_shots, screenshots_written;
