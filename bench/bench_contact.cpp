@@ -1,6 +1,8 @@
 // Cost of contact (docs/CONTACT.md, "Cost"): one body of a scene resting on a ground plane
-// through its lowest rest node, stepped with contact on and, for comparison, off (the same
-// body falling freely). Median step time over the last half of the run, same binary, same run.
+// through its lowest rest node, stepped with contact on (sleeping off: the awake solve at rest;
+// and sleeping on: once it sleeps) and, for comparison, off: the same body in the same state
+// (reduced state and frame copied before each timed step) stepped once in a world without
+// contact. Median step time over the last half of the run, same binary, same run.
 // usage: bench_contact SCENE.json... [--steps N]
 #include <algorithm>
 #include <chrono>
@@ -22,7 +24,8 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "usage: bench_contact SCENE.json... [--steps N]\n");
         return 2;
     }
-    std::printf("| scene | reduced coordinates | contact off [us] | contact on [us] | ratio | active contacts |\n|---|---|---|---|---|---|\n");
+    std::printf("| scene | reduced coordinates | contact off [us] | contact on, awake [us] | ratio | active contacts | asleep after [s] | "
+                "contact on, asleep [us] | ratio |\n|---|---|---|---|---|---|---|---|---|\n");
     for (const auto& path : scenes) {
         auto scene = hm::load_scene(path);
         if (!scene) {
@@ -37,17 +40,29 @@ int main(int argc, char** argv) {
         const auto model = std::make_shared<const hm::Model>(std::move(*baked));
         double lowest = 1e300;
         for (const auto& x : model->rest_positions) lowest = std::min(lowest, x.y());
-        double median[2] = {0, 0};
+        double median[3] = {0, 0, 0}, slept = -1;
         int contacts = 0;
-        for (int on = 0; on < 2; ++on) {
+        // Contact off: the same body in the same state, stepped once without contact (a world
+        // without colliders), before each timed step with contact: same states, same run.
+        hm::WorldDesc off_desc;
+        off_desc.threads = 1;
+        off_desc.contact.enabled = false;
+        hm::World off(off_desc);
+        hm::BodyDesc bd;
+        bd.alpha = 2;
+        auto off_body = off.create_body(model, bd);
+        if (!off_body) {
+            std::fprintf(stderr, "%s: %s\n", path.c_str(), off_body.message().c_str());
+            return 1;
+        }
+        std::vector<double> t_off;
+        for (int on = 1; on < 3; ++on) {  // on and awake, on with sleeping
             hm::WorldDesc wd;
             wd.threads = 1;
-            wd.contact.enabled = on != 0;
+            wd.contact.sleep = on == 2;
             hm::World world(wd);
             auto plane = hm::Collider::plane(Eigen::Vector3d(0, lowest, 0), Eigen::Vector3d::UnitY());
             if (!plane || !world.add_collider(*plane)) return 1;
-            hm::BodyDesc bd;
-            bd.alpha = 2;
             auto body = world.create_body(model, bd);
             if (!body) {
                 std::fprintf(stderr, "%s: %s\n", path.c_str(), body.message().c_str());
@@ -55,19 +70,39 @@ int main(int argc, char** argv) {
             }
             std::vector<double> t;
             for (int s = 0; s < steps; ++s) {
+                const bool timed = s >= steps / 2;
+                if (timed && on == 1) {
+                    Eigen::VectorXd q, v;
+                    const auto f = world.frame(*body);
+                    if (!world.get_state(*body, q, v) || !off.set_state(*off_body, q, v) || !f) return 1;
+                    if (f->floating) {
+                        Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+                        T.linear() = f->orientation.toRotationMatrix();
+                        T.translation() = f->position - T.linear() * model->frame_com;
+                        if (!off.set_transform(*off_body, T) || !off.set_frame_velocity(*off_body, f->velocity, f->angular_velocity)) return 1;
+                    }
+                    const auto t0 = std::chrono::steady_clock::now();
+                    if (!off.step(0.01)) return 1;
+                    t_off.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+                }
                 const auto t0 = std::chrono::steady_clock::now();
                 if (auto st = world.step(0.01); !st) {
                     std::fprintf(stderr, "%s: %s\n", path.c_str(), st.message().c_str());
                     return 1;
                 }
-                if (s >= steps / 2) t.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+                if (timed) t.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+                if (on == 2 && slept < 0 && world.stats(*body)->asleep) slept = 0.01 * (s + 1);
             }
             std::nth_element(t.begin(), t.begin() + t.size() / 2, t.end());
             median[on] = t[t.size() / 2];
-            if (on) contacts = world.stats(*body)->contacts;
+            if (on == 1) contacts = world.stats(*body)->contacts;
         }
-        std::printf("| %s | %d | %.1f | %.1f | %.0fx | %d |\n", path.c_str(), model->total_modes, median[0], median[1],
-                    median[1] / std::max(median[0], 1e-9), contacts);
+        std::nth_element(t_off.begin(), t_off.begin() + t_off.size() / 2, t_off.end());
+        median[0] = t_off[t_off.size() / 2];
+        std::printf("| %s | %d | %.1f | %.1f | %.1fx | %d | %s | %.2f | %.2fx |\n", path.c_str(), model->total_modes, median[0],
+                    median[1], median[1] / std::max(median[0], 1e-9), contacts,
+                    slept < 0 ? "never" : std::to_string(slept).substr(0, 4).c_str(), median[2],
+                    median[2] / std::max(median[0], 1e-9));
     }
     return 0;
 }

@@ -59,6 +59,14 @@ double total_energy(hm::World& w, hm::BodyId b) {
     return s->kinetic_energy + s->elastic_energy + pe;
 }
 
+// Sleeping off: these tests measure the contact solve itself at rest (no jitter, creep or
+// sinking while it keeps stepping); sleeping has its own test.
+hm::WorldDesc awake_desc() {
+    hm::WorldDesc d{Eigen::Vector3d(0, -kG, 0), nullptr, 1, {}};
+    d.contact.sleep = false;
+    return d;
+}
+
 hm::BodyDesc placed(const Eigen::Vector3d& at, const Eigen::Matrix3d& R = Eigen::Matrix3d::Identity()) {
     hm::BodyDesc bd;
     bd.transform.linear() = R;
@@ -74,7 +82,7 @@ TEST_CASE("contact: a rigid block slides down a 30 degree incline with Coulomb's
     const Eigen::Vector3d down = -Eigen::Vector3d(std::cos(theta), std::sin(theta), 0);
     const auto model = rigid_block(0.2, 0.1, 0.2);
     for (double mu : {0.3, 0.7}) {
-        hm::World world(hm::WorldDesc{Eigen::Vector3d(0, -kG, 0), nullptr, 1, {}});
+        hm::World world(awake_desc());
         REQUIRE(world.add_collider(ground(mu, 0, n)).is_ok());
         const Eigen::Matrix3d R = Eigen::AngleAxisd(theta, Eigen::Vector3d::UnitZ()).toRotationMatrix();
         auto body = world.create_body(model, placed(Eigen::Vector3d::Zero(), R));
@@ -109,7 +117,7 @@ TEST_CASE("contact: a dropped hybrid body comes to rest on the ground; no sinkin
     const auto model = hmtest::soft_box_with_core();
     for (bool warping : {false, true}) {
     CAPTURE(warping);
-    hm::World world(hm::WorldDesc{Eigen::Vector3d(0, -kG, 0), nullptr, 1, {}});
+    hm::World world(awake_desc());
     REQUIRE(world.add_collider(ground(0.5)).is_ok());
     auto bd = placed(Eigen::Vector3d(0, 0.3, 0));
     bd.warping = warping;
@@ -167,7 +175,7 @@ TEST_CASE("contact: a body moving 10x its thickness per step does not pass throu
     const auto model = rigid_block(0.2, 0.05, 0.2);  // 5 cm thick
     const double h = 0.01, speed = 10 * 0.05 / h;    // 50 m/s: 0.5 m per step
     for (int kind = 0; kind < 2; ++kind) {
-        hm::World world(hm::WorldDesc{Eigen::Vector3d(0, -kG, 0), nullptr, 1, {}});
+        hm::World world(awake_desc());
         if (kind == 0) {
             REQUIRE(world.add_collider(ground(0.5)).is_ok());
         } else {
@@ -192,7 +200,7 @@ TEST_CASE("contact: a body moving 10x its thickness per step does not pass throu
 
 TEST_CASE("contact: restitution 0.5 rebounds a dropped rigid block to a quarter of its drop height") {
     const auto model = rigid_block(0.1, 0.1, 0.1);
-    hm::World world(hm::WorldDesc{Eigen::Vector3d(0, -kG, 0), nullptr, 1, {}});
+    hm::World world(awake_desc());
     REQUIRE(world.add_collider(ground(0.5, 0.5)).is_ok());
     const double H = 0.5, h = 1e-3;
     auto body = world.create_body(model, placed(Eigen::Vector3d(0, H, 0)));
@@ -217,7 +225,7 @@ TEST_CASE("contact: restitution 0.5 rebounds a dropped rigid block to a quarter 
 TEST_CASE("contact: two instances of one model stack and rest; a moving platform carries a body") {
     const auto model = rigid_block(0.2, 0.1, 0.2);
     {
-        hm::World world(hm::WorldDesc{Eigen::Vector3d(0, -kG, 0), nullptr, 1, {}});
+        hm::World world(awake_desc());
         REQUIRE(world.add_collider(ground(0.6)).is_ok());
         auto lower = world.create_body(model, placed(Eigen::Vector3d(0, 0.0, 0)));
         auto upper = world.create_body(model, placed(Eigen::Vector3d(0.03, 0.12, 0.02)));
@@ -237,7 +245,7 @@ TEST_CASE("contact: two instances of one model stack and rest; a moving platform
         CHECK((b1.com - b0.com).norm() < 1e-4);
     }
     {
-        hm::World world(hm::WorldDesc{Eigen::Vector3d(0, -kG, 0), nullptr, 1, {}});
+        hm::World world(awake_desc());
         auto plat = hm::Collider::box(Eigen::Vector3d(0.1, -0.05, 0.1), Eigen::Vector3d(0.5, 0.05, 0.5), Eigen::Vector3d::Zero(), {0.8, 0});
         REQUIRE(plat.is_ok());
         auto pid = world.add_collider(*plat);
@@ -268,7 +276,7 @@ TEST_CASE("contact: two instances of one model stack and rest; a moving platform
 
 TEST_CASE("contact: engine-supplied contacts hold a body like a collider; bad input is refused and changes nothing") {
     const auto model = rigid_block(0.2, 0.1, 0.2);
-    hm::World world(hm::WorldDesc{Eigen::Vector3d(0, -kG, 0), nullptr, 1, {}});
+    hm::World world(awake_desc());
     auto body = world.create_body(model, placed(Eigen::Vector3d(0, 0.0, 0)));
     REQUIRE(body.is_ok());
     // The engine's ground at y = 0: every bottom node, each step, with its own depth.

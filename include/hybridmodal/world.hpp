@@ -72,6 +72,15 @@ struct ContactSettings {
     double slop = 1e-4;
     double body_friction = 0.5;     ///< friction between two hybridmodal bodies
     double body_restitution = 0.0;  ///< restitution between two hybridmodal bodies
+    /// Sleeping (docs/CONTACT.md, "Sleeping"): a body that has rested for `sleep_time` stops being
+    /// stepped (its velocities are zeroed, its shape kept) until something wakes it: a force, a
+    /// constraint, an engine contact, a state, transform or setting change, any collider change,
+    /// or an awake body coming within reach. At rest means: no manipulation constraint and no
+    /// force this step, touching something (a body in no contact never sleeps), and an rms speed
+    /// sqrt(2 KE / mass) below `sleep_speed` for the whole time.
+    bool sleep = true;
+    double sleep_speed = 2e-3;  ///< [fraction of the body's bbox diagonal per second], >= 0
+    double sleep_time = 0.5;    ///< [s], > 0
 };
 
 /// Per-body creation settings (a plain struct with defaults).
@@ -93,6 +102,7 @@ struct BodyDesc {
     double constraint_tolerance = 1e-6;
     bool collide = true;  ///< takes part in contact (colliders, engine contacts, other bodies)
     ContactSamples contact_samples = ContactSamples::TetBoundary;  ///< the body's points tested for contact
+    bool allow_sleep = true;  ///< may fall asleep at rest (ContactSettings::sleep)
     // Free (unanchored) models only: the floating frame's initial motion.
     Eigen::Vector3d linear_velocity = Eigen::Vector3d::Zero();   ///< of the centre of mass, world [m/s]
     Eigen::Vector3d angular_velocity = Eigen::Vector3d::Zero();  ///< about the centre of mass, world [rad/s]
@@ -147,6 +157,7 @@ struct BodyStats {
     int contacts = 0;                 ///< contact points of the last step (colliders, engine, bodies)
     double max_penetration = 0;       ///< deepest contact penetration after the last step [m] (0: none)
     int free_dofs = 0;                ///< reduced DOFs left after all hard constraints
+    bool asleep = false;              ///< at rest and not stepped (ContactSettings::sleep)
 };
 
 /// Threshold of BodyStats::large_twist [rad].
@@ -231,6 +242,8 @@ public:
     Result<FrameState> frame(BodyId body) const;
     /// Sets the frame's velocities of a free body (world, [m/s], [rad/s]).
     Status set_frame_velocity(BodyId body, const Eigen::Vector3d& v, const Eigen::Vector3d& omega);
+    /// Wakes a sleeping body (ContactSettings::sleep); a no-op for an awake one.
+    Status wake(BodyId body);
 
     /// Anchors at runtime ("pick up"): hard position constraints holding every input
     /// node whose rest position lies in `rest_box` at its current world position.

@@ -3,10 +3,12 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <map>
 #include <optional>
 #include <vector>
 
 #include "hybridmodal/world.hpp"
+#include "runtime/contact_broadphase.hpp"
 #include "runtime/rigid_kinematics.hpp"
 
 namespace hm::rt {
@@ -61,9 +63,15 @@ struct Body {
     std::vector<std::pair<int, Eigen::Vector3d>> forces;  ///< (copy index, model-space force [N]) this step
     std::vector<uint32_t> constraints;    ///< constraint slots (world-level) on this body
     std::vector<ExternalContact> external;  ///< engine contacts for the next step
-    std::vector<std::vector<std::pair<int, double>>> contact_samples;  ///< built on first contact (copies, weights)
+    ContactSampling contact_sampling;     ///< samples and their clusters (built on first contact)
+    /// Last step's contact impulses per (other side, sample): collider or body address, sample
+    /// index -> world impulse per unit step [N] (warm start of the next step's solve).
+    std::map<std::pair<const void*, int>, Eigen::Vector3d> contact_warm;
     int last_contacts = 0;
     double last_penetration = 0;
+    bool asleep = false;                  ///< at rest: not stepped (ContactSettings::sleep)
+    double still_time = 0;                ///< how long it has been at rest [s]
+    Eigen::AlignedBox3d contact_box;      ///< world box of its contact samples over its last awake step
     SchurCache schur;
     /// Rigid regions with reduced coordinates (exact rigid kinematics; rigid_kinematics.hpp).
     std::vector<RigidMap> rigid;
@@ -94,7 +102,16 @@ struct StepWork {
     std::vector<double> orient_miss2;
     bool contact = false;        ///< contact changed u1 this step (the frame velocities then count as solved)
     std::vector<Eigen::MatrixXd> N;  ///< exact rigid parts: dq/d(twist) at q1 (point_velocity_rows; built on first use)
+    /// Exact rigid parts: plan_step's boundary rows of its last pass (rigid columns on SE(3)) and
+    /// the Cholesky factor of G_b A^-1 G_b^T (reused by constrained_response).
+    Eigen::MatrixXd Gb_e;
+    Eigen::LLT<Eigen::MatrixXd> Sbb_e{Eigen::MatrixXd(0, 0)};
 };
+
+/// Wakes a sleeping body (and restarts its rest timer).
+inline void wake(Body& b) { b.asleep = false, b.still_time = 0; }
+/// rms speed sqrt(2 KE / mass) of the body [m/s]: modal, rigid-part and frame kinetic energy.
+double rms_speed(const Body& body);
 
 /// First half of step_body: the bilateral solve. Leaves the body unchanged.
 Status plan_step(Body& body, const std::vector<const Manip*>& manips, const Eigen::Vector3d& gravity_world, double h,

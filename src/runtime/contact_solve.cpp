@@ -10,6 +10,7 @@
 // Friction: |lambda_t| <= mu lambda_n, driving the tangential velocity to zero (implicit, so
 // static friction holds). Impulses only remove relative velocity: contact adds no energy.
 #include "runtime/contact_solve.hpp"
+#include "runtime/contact_broadphase.hpp"
 
 #include "hybridmodal/cpu_backend.hpp"
 
@@ -23,7 +24,7 @@
 namespace hm::rt {
 namespace {
 
-using Copies = std::vector<std::pair<int, double>>;
+using Copies = SampleCopies;
 
 struct Contact {
     int a = -1, b = -1;         ///< bodies (b = -1: a collider or the engine's side)
@@ -32,7 +33,9 @@ struct Contact {
     Eigen::Vector3d v0;         ///< predicted relative velocity in B (end of step) [m/s]
     double phi1 = 0;            ///< predicted gap at the end of the step [m]
     double mu = 0.5, e = 0, target = 0;
+    double tol = 0;             ///< velocity tolerance of the sweeps [m/s]
     int ca = -1, cb = -1;       ///< first row of this contact in its bodies' row blocks
+    std::pair<const void*, int> key{nullptr, -1};  ///< (other side, sample) for the warm start
     Eigen::Matrix3d W = Eigen::Matrix3d::Zero();
     Eigen::Vector3d lambda = Eigen::Vector3d::Zero();
 };
@@ -50,21 +53,6 @@ Copies copies_of(const EmbeddedVertex& e) {
     for (int j = 0; j < 4; ++j)
         if (e.weight[j] != 0) c.emplace_back(e.copy[j], e.weight[j]);
     return c;
-}
-
-// The body's contact sample points (node copies with weights).
-std::vector<Copies> samples(const Body& b) {
-    const Model& m = *b.model;
-    std::vector<Copies> out;
-    if (b.desc.contact_samples == ContactSamples::RenderSurface && !m.render.embedding.empty()) {
-        for (const auto& e : m.render.embedding) out.push_back(copies_of(e));
-        return out;
-    }
-    std::set<int> nodes;
-    for (const auto& t : m.boundary_triangles)
-        for (int v : t) nodes.insert(v);
-    for (int v : nodes) out.push_back(copies_of(m.node_embedding[v]));
-    return out;
 }
 
 // The tet-mesh boundary of a body at the end of the step, as a surface (vertex i = node nodes[i]).
@@ -105,64 +93,144 @@ Eigen::Vector3d barycentric(const Eigen::Vector3d& p, const Eigen::Vector3d& a, 
     return Eigen::Vector3d(1 - v - u, v, u);
 }
 
+
+// Per body: the cluster balls of this step and the samples' world points, reconstructed only
+// for clusters that can touch something (contact_broadphase.hpp).
+struct BodyPoints {
+    const ContactSampling* sampling = nullptr;
+    std::vector<ClusterBall> balls;
+    Eigen::AlignedBox3d box;                 ///< holds every swept ball
+    std::vector<Eigen::Vector3d> x0, x1;     ///< per sample (valid where `have`)
+    std::vector<uint8_t> have;
+
+    void ensure(const Body& b, const StepWork& w, int k) {
+        if (have[static_cast<size_t>(k)]) return;
+        const Model& m = *b.model;
+        x0[static_cast<size_t>(k)] = b.desc.transform * sample_position(*sampling, m, k, b.q.data(), b.desc.warping);
+        x1[static_cast<size_t>(k)] = end_world(b, w, sample_position(*sampling, m, k, w.q1.data(), b.desc.warping));
+        have[static_cast<size_t>(k)] = 1;
+    }
+};
+
+BodyPoints body_points(Body& b, const StepWork& w) {
+    const Model& m = *b.model;
+    if (!b.contact_sampling.built)
+        b.contact_sampling = build_contact_sampling(m, b.desc.contact_samples == ContactSamples::RenderSurface);
+    BodyPoints P;
+    P.sampling = &b.contact_sampling;
+    const size_t n = P.sampling->samples.size();
+    P.x0.resize(n), P.x1.resize(n), P.have.assign(n, 0);
+    // End-of-step map of a model point (end_world): affine, its linear part stretches by at
+    // most sqrt(1 + h^2 |W1|^2) (the first-order frame rotation).
+    double stretch = 1;
+    if (b.floating) stretch = std::sqrt(1 + std::pow(w.h * w.u1.tail<3>().norm(), 2));
+    const Eigen::VectorXd n0 = b.q.cwiseAbs(), n1 = w.q1.cwiseAbs();
+    for (const auto& c : P.sampling->clusters) {
+        ClusterBall ball;
+        ball.c0 = b.desc.transform * c.center;
+        ball.c1 = end_world(b, w, c.center);
+        const double r0 = c.radius + cluster_reach(c, n0);
+        const double r1 = (c.radius + cluster_reach(c, n1)) * stretch;
+        ball.r = std::max(r0, r1);
+        P.balls.push_back(ball);
+        const double R = ball.swept_radius();
+        P.box.extend(ball.mid() - Eigen::Vector3d::Constant(R));
+        P.box.extend(ball.mid() + Eigen::Vector3d::Constant(R));
+    }
+    return P;
+}
+
 }  // namespace
 
 void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& works,
                     const std::vector<const Collider*>& colliders, const ContactSettings& s,
-                    const Eigen::Vector3d& gravity) {
+                    const Eigen::Vector3d& gravity, const std::function<bool(int)>& wake) {
     const int nb = static_cast<int>(bodies.size());
     std::vector<Contact> contacts;
-    const std::vector<Copies> none;
-    std::vector<const std::vector<Copies>*> sample(nb, &none);  // each body's cached samples
-    std::vector<std::vector<Eigen::Vector3d>> x0(nb), x1(nb);
-    for (int i = 0; i < nb; ++i) {
+    std::vector<BodyPoints> pts(nb);
+    const bool need_points = !colliders.empty() || (s.body_body && nb > 1);
+    auto start_body = [&](int i) {
         Body& b = *bodies[i];
         b.last_contacts = 0;
         b.last_penetration = 0;
+        if (need_points) {
+            pts[i] = body_points(b, works[i]);
+            b.contact_box = pts[i].box;
+        }
+    };
+    for (int i = 0; i < nb; ++i) {
+        Body& b = *bodies[i];
         if (!b.desc.collide) {
             b.external.clear();
+            b.contact_warm.clear();
+            b.last_contacts = 0;
+            b.last_penetration = 0;
             continue;
         }
+        if (!b.asleep) start_body(i);
+    }
+    // Sleeping bodies within reach of an awake one wake up (and may wake others in turn).
+    if (s.body_body && nb > 1)
+        for (bool changed = true; changed;) {
+            changed = false;
+            for (int j = 0; j < nb; ++j) {
+                if (!bodies[j]->asleep || !bodies[j]->desc.collide) continue;
+                for (int i = 0; i < nb; ++i) {
+                    if (i == j || bodies[i]->asleep || !pts[i].sampling) continue;
+                    const double margin = s.margin * std::max(bodies[i]->model->bbox_diagonal, 1e-300);
+                    Eigen::AlignedBox3d bi = pts[i].box;
+                    bi.min().array() -= margin, bi.max().array() += margin;
+                    if (!bi.intersects(bodies[j]->contact_box)) continue;
+                    if (wake(j)) {
+                        start_body(j);
+                        changed = true;
+                    }
+                    break;
+                }
+            }
+        }
+    for (int i = 0; i < nb; ++i) {
+        Body& b = *bodies[i];
+        if (!b.desc.collide || b.asleep) continue;
         const StepWork& w = works[i];
         const double diag = b.model->bbox_diagonal > 0 ? b.model->bbox_diagonal : 1.0;
         const double margin = s.margin * diag;
-        if (!colliders.empty() || (s.body_body && nb > 1)) {
-            if (b.contact_samples.empty()) b.contact_samples = samples(b);
-            sample[i] = &b.contact_samples;
-            // Every node copy at the start and at the planned end in one pass each (the backends'
-            // maths), then the samples' weighted sums in the world.
-            std::vector<double> c0, c1;
-            reconstruct_copies(*b.model, b.q.data(), b.desc.warping, c0);
-            reconstruct_copies(*b.model, w.q1.data(), b.desc.warping, c1);
-            for (const auto& p : *sample[i]) {
-                Eigen::Vector3d a = Eigen::Vector3d::Zero(), e = Eigen::Vector3d::Zero();
-                for (const auto& [copy, wt] : p) a += wt * Eigen::Map<const Eigen::Vector3d>(&c0[3 * copy]), e += wt * Eigen::Map<const Eigen::Vector3d>(&c1[3 * copy]);
-                x0[i].push_back(b.desc.transform * a);
-                x1[i].push_back(end_world(b, w, e));
+        for (const Collider* c : colliders) {
+            const double spin = w.h * c->velocity().angular.norm();
+            for (size_t ci = 0; ci < pts[i].balls.size(); ++ci) {
+                // The cluster's swept ball relative to the collider (it moves by h v at the end).
+                const ClusterBall& ball = pts[i].balls[ci];
+                const Eigen::Vector3d c1r = ball.c1 - w.h * c->velocity_at(ball.c1);
+                const double R = std::max(ball.r, ball.r * (1 + spin)) + 0.5 * (c1r - ball.c0).norm();
+                const ContactQuery far = c->query(0.5 * (ball.c0 + c1r));
+                if (std::isfinite(far.phi) && far.phi > R + margin) continue;
+                for (int k : pts[i].sampling->clusters[ci].members) {
+                    pts[i].ensure(b, w, k);
+                    const Eigen::Vector3d& x0 = pts[i].x0[static_cast<size_t>(k)];
+                    const Eigen::Vector3d& x1 = pts[i].x1[static_cast<size_t>(k)];
+                    // Relative motion: the collider moves by h v over the step (its velocity at the point).
+                    const Eigen::Vector3d xr = x1 - w.h * c->velocity_at(x1);
+                    const SweepQuery sq = c->sweep(x0, xr, margin);
+                    if (!sq.contact) continue;
+                    // The surface to keep the point out of: where the segment enters it; the one the point
+                    // starts in (it may be thin: the end can lie beyond it); else the end's nearest.
+                    const ContactQuery q0 = c->query(x0);
+                    const bool inside = !sq.crosses && q0.phi < 0;
+                    const ContactQuery q = sq.crosses ? sq.at : inside ? q0 : c->query(xr);
+                    if (!std::isfinite(q.phi) || !q.normal.allFinite()) continue;
+                    Contact ct;
+                    ct.a = i;
+                    ct.pa = pts[i].sampling->samples[static_cast<size_t>(k)];
+                    ct.key = {c, k};
+                    ct.B = frame_of(q.normal.normalized());
+                    ct.phi1 = sq.crosses || inside ? q.normal.dot(xr - q.point) : q.phi;
+                    ct.v0 = ct.B.transpose() * ((x1 - x0) / w.h - c->velocity_at(q.point));
+                    ct.mu = c->material().friction;
+                    ct.e = c->material().restitution;
+                    contacts.push_back(std::move(ct));
+                }
             }
         }
-        for (const Collider* c : colliders)
-            for (size_t k = 0; k < sample[i]->size(); ++k) {
-                // Relative motion: the collider moves by h v over the step (its velocity at the point).
-                const Eigen::Vector3d xr = x1[i][k] - w.h * c->velocity_at(x1[i][k]);
-                const SweepQuery sq = c->sweep(x0[i][k], xr, margin);
-                if (!sq.contact) continue;
-                // The surface to keep the point out of: where the segment enters it; the one the point
-                // starts in (it may be thin: the end can lie beyond it); else the end's nearest.
-                const ContactQuery q0 = c->query(x0[i][k]);
-                const bool inside = !sq.crosses && q0.phi < 0;
-                const ContactQuery q = sq.crosses ? sq.at : inside ? q0 : c->query(xr);
-                if (!std::isfinite(q.phi) || !q.normal.allFinite()) continue;
-                Contact ct;
-                ct.a = i;
-                ct.pa = (*sample[i])[k];
-                ct.B = frame_of(q.normal.normalized());
-                ct.phi1 = sq.crosses || inside ? q.normal.dot(xr - q.point) : q.phi;
-                ct.v0 = ct.B.transpose() * ((x1[i][k] - x0[i][k]) / w.h - c->velocity_at(q.point));
-                ct.mu = c->material().friction;
-                ct.e = c->material().restitution;
-                contacts.push_back(std::move(ct));
-            }
         for (const ExternalContact& e : b.external) {
             Contact ct;
             ct.a = i;
@@ -178,50 +246,75 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
         }
         b.external.clear();
     }
-    // Body-body: the samples of one body against the other's end-of-step boundary, both ways.
+    // Body-body: the samples of one body against the other's end-of-step boundary, both ways,
+    // for pairs whose swept bounds overlap (the boundary surface and its distance structure are
+    // built only for bodies in such a pair).
     if (s.body_body && nb > 1) {
         std::vector<std::optional<Hull>> hulls(nb);
         std::vector<std::optional<TriangleMeshSdf>> sdf(nb);
-        for (int i = 0; i < nb; ++i)
-            if (bodies[i]->desc.collide && !bodies[i]->model->boundary_triangles.empty()) {
-                hulls[i] = hull_of(*bodies[i], works[i]);
-                auto built = TriangleMeshSdf::build(hulls[i]->mesh);
-                if (built) sdf[i] = std::move(*built);
-            }
+        auto usable = [&](int i) {
+            return bodies[i]->desc.collide && !bodies[i]->asleep && pts[i].sampling && !bodies[i]->model->boundary_triangles.empty();
+        };
+        auto grown = [&](int i, double margin) {
+            Eigen::AlignedBox3d bx = pts[i].box;
+            bx.min().array() -= margin, bx.max().array() += margin;
+            return bx;
+        };
         for (int i = 0; i < nb; ++i)
             for (int j = 0; j < nb; ++j) {
-                if (i == j || !sdf[j] || !hulls[i] || sample[i]->empty()) continue;
+                if (i == j || !usable(i) || !usable(j)) continue;
                 const double margin = s.margin * std::max(bodies[i]->model->bbox_diagonal, 1e-300);
-                Eigen::AlignedBox3d bj = hulls[j]->box;
-                bj.min().array() -= margin, bj.max().array() += margin;
-                if (!bj.intersects(hulls[i]->box)) continue;
-                for (size_t k = 0; k < sample[i]->size(); ++k) {
-                    if (!bj.contains(x1[i][k])) continue;
-                    const ContactQuery q = sdf[j]->signed_distance(x1[i][k]);
-                    if (!(q.phi < margin) || !q.normal.allFinite()) continue;
-                    const MeshClosest cl = sdf[j]->closest(x1[i][k]);
-                    if (cl.triangle < 0) continue;
-                    const auto& tri = hulls[j]->mesh.triangles[cl.triangle];
-                    const Eigen::Vector3d bc = barycentric(cl.point, hulls[j]->mesh.vertices[tri[0]],
-                                                           hulls[j]->mesh.vertices[tri[1]], hulls[j]->mesh.vertices[tri[2]]);
-                    Contact ct;
-                    ct.a = i;
-                    ct.b = j;
-                    ct.pa = (*sample[i])[k];
-                    for (int t = 0; t < 3; ++t)
-                        for (const auto& [copy, wt] : copies_of(bodies[j]->model->node_embedding[hulls[j]->nodes[tri[t]]]))
-                            ct.pb.emplace_back(copy, wt * bc[t]);
-                    ct.B = frame_of(q.normal.normalized());
-                    ct.phi1 = q.phi;
-                    const Eigen::Vector3d vb = (point_end(*bodies[j], works[j], ct.pb) - point_start(*bodies[j], ct.pb)) / works[i].h;
-                    ct.v0 = ct.B.transpose() * ((x1[i][k] - x0[i][k]) / works[i].h - vb);
-                    ct.mu = s.body_friction;
-                    ct.e = s.body_restitution;
-                    contacts.push_back(std::move(ct));
+                const Eigen::AlignedBox3d bj = grown(j, margin);
+                if (!bj.intersects(pts[i].box)) continue;
+                if (!hulls[j]) {
+                    hulls[j] = hull_of(*bodies[j], works[j]);
+                    auto built = TriangleMeshSdf::build(hulls[j]->mesh);
+                    if (built) sdf[j] = std::move(*built);
+                }
+                if (!sdf[j]) continue;
+                Eigen::AlignedBox3d hj = hulls[j]->box;
+                hj.min().array() -= margin, hj.max().array() += margin;
+                for (size_t ci = 0; ci < pts[i].balls.size(); ++ci) {
+                    const ClusterBall& ball = pts[i].balls[ci];
+                    const double R = ball.swept_radius();
+                    const Eigen::AlignedBox3d cb(ball.mid() - Eigen::Vector3d::Constant(R), ball.mid() + Eigen::Vector3d::Constant(R));
+                    if (!cb.intersects(hj)) continue;
+                    for (int k : pts[i].sampling->clusters[ci].members) {
+                        pts[i].ensure(*bodies[i], works[i], k);
+                        const Eigen::Vector3d& x0 = pts[i].x0[static_cast<size_t>(k)];
+                        const Eigen::Vector3d& x1 = pts[i].x1[static_cast<size_t>(k)];
+                        if (!hj.contains(x1)) continue;
+                        const ContactQuery q = sdf[j]->signed_distance(x1);
+                        if (!(q.phi < margin) || !q.normal.allFinite()) continue;
+                        const MeshClosest cl = sdf[j]->closest(x1);
+                        if (cl.triangle < 0) continue;
+                        const auto& tri = hulls[j]->mesh.triangles[cl.triangle];
+                        const Eigen::Vector3d bc = barycentric(cl.point, hulls[j]->mesh.vertices[tri[0]],
+                                                               hulls[j]->mesh.vertices[tri[1]], hulls[j]->mesh.vertices[tri[2]]);
+                        Contact ct;
+                        ct.a = i;
+                        ct.b = j;
+                        ct.pa = pts[i].sampling->samples[static_cast<size_t>(k)];
+                        ct.key = {bodies[j], k};
+                        for (int t = 0; t < 3; ++t)
+                            for (const auto& [copy, wt] : copies_of(bodies[j]->model->node_embedding[hulls[j]->nodes[tri[t]]]))
+                                ct.pb.emplace_back(copy, wt * bc[t]);
+                        ct.B = frame_of(q.normal.normalized());
+                        ct.phi1 = q.phi;
+                        const Eigen::Vector3d vb = (point_end(*bodies[j], works[j], ct.pb) - point_start(*bodies[j], ct.pb)) / works[i].h;
+                        ct.v0 = ct.B.transpose() * ((x1 - x0) / works[i].h - vb);
+                        ct.mu = s.body_friction;
+                        ct.e = s.body_restitution;
+                        contacts.push_back(std::move(ct));
+                    }
                 }
             }
     }
-    if (contacts.empty()) return;
+    if (contacts.empty()) {
+        for (Body* b : bodies)
+            if (!b->asleep) b->contact_warm.clear();
+        return;
+    }
 
     // Rows per body, responses, Delassus blocks.
     std::vector<std::vector<Eigen::Matrix<double, 3, Eigen::Dynamic>>> rows(nb);
@@ -247,6 +340,9 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
         const double h = works[c.a].h;
         const double diag = bodies[c.a]->model->bbox_diagonal > 0 ? bodies[c.a]->model->bbox_diagonal : 1.0;
         c.target = c.v0[0] - (c.phi1 + s.slop * diag) / h;
+        // Velocity tolerance of the sweeps: a miss of tol over the step moves the point by
+        // 1e-3 of the slop (1e-7 of the diagonal with the default slop).
+        c.tol = std::max(1e-3 * s.slop, 1e-9) * diag / h;
         const double threshold = std::max(2 * gmag * h, 1e-4);
         if (c.e > 0 && c.v0[0] < -threshold && c.phi1 < 0) c.target = std::max(c.target, -c.e * c.v0[0]);
     }
@@ -263,6 +359,21 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
         du[c.a] += Z[c.a].middleCols(c.ca, 3) * dl;
         if (c.b >= 0) du[c.b] -= Z[c.b].middleCols(c.cb, 3) * dl;
     };
+    // Warm start: last step's impulses of the same (other side, sample) pairs, as world forces
+    // (so that a changed step size or contact frame carries over), projected onto this step's
+    // cone. Only an initial guess: the sweeps below converge to the same impulses.
+    for (auto& c : contacts) {
+        if (!c.key.first || !(c.W(0, 0) > 0)) continue;
+        const auto& warm = bodies[c.a]->contact_warm;
+        const auto it = warm.find(c.key);
+        if (it == warm.end()) continue;
+        Eigen::Vector3d l = c.B.transpose() * (works[c.a].h * it->second);
+        l[0] = std::max(0.0, l[0]);
+        const double tn = l.tail<2>().norm(), limit = c.mu * l[0];
+        if (tn > limit) l.tail<2>() *= tn > 0 ? limit / tn : 0.0;
+        c.lambda = l;
+        apply(c, l);
+    }
     for (int it = 0; it < std::max(1, s.iterations); ++it) {
         double change = 0;
         for (auto& c : contacts) {
@@ -286,16 +397,19 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
             c.lambda[0] = ln;
             c.lambda.tail<2>() = lt;
             apply(c, dl);
-            change = std::max(change, dl.cwiseAbs().maxCoeff());
+            // The velocity change this update made at its own contact [fraction of the tolerance].
+            change = std::max(change, std::max(std::abs(c.W(0, 0) * dl[0]), wmax * dl.tail<2>().norm()) / c.tol);
         }
-        // Converged: no impulse moved by more than 1e-9 of the largest (the velocities it leaves
-        // are below 1e-9 of the contact velocities).
-        double largest = 0;
-        for (const auto& c : contacts) largest = std::max(largest, c.lambda.cwiseAbs().maxCoeff());
-        if (!(change > 1e-9 * largest)) break;
+        // Converged: no update changed its contact's velocity by more than its tolerance (the
+        // velocities then meet their targets to that tolerance).
+        if (!(change > 1)) break;
     }
-    for (int i = 0; i < nb; ++i)
+    for (int i = 0; i < nb; ++i) {
         if (!rows[i].empty()) apply_velocity_change(*bodies[i], works[i], du[i]);
+        if (!bodies[i]->asleep) bodies[i]->contact_warm.clear();
+    }
+    for (const auto& c : contacts)
+        if (c.key.first && c.lambda[0] > 0) bodies[c.a]->contact_warm[c.key] = c.B * c.lambda / works[c.a].h;
     for (auto& c : contacts) {
         const Eigen::Vector3d v = velocity(c);
         const double phi = c.phi1 + works[c.a].h * (v[0] - c.v0[0]);
@@ -304,6 +418,17 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
         b.last_penetration = std::max(b.last_penetration, -phi);
         if (c.b >= 0 && (c.lambda[0] > 0 || phi < 0)) bodies[c.b]->last_contacts++;
     }
+}
+
+Status validate_contact_settings(const ContactSettings& s, const std::string& where) {
+    auto bad = [&](const std::string& what) { return Status::error(where + ": contact." + what); };
+    if (s.iterations < 1) return bad("iterations must be >= 1 (got " + std::to_string(s.iterations) + ")");
+    if (!std::isfinite(s.margin) || s.margin < 0) return bad("margin must be finite and >= 0");
+    if (!std::isfinite(s.slop) || s.slop < 0) return bad("slop must be finite and >= 0");
+    if (auto st = validate_contact_material({s.body_friction, s.body_restitution}, where + ": contact.body_*"); !st) return st;
+    if (!std::isfinite(s.sleep_speed) || s.sleep_speed < 0) return bad("sleep_speed must be finite and >= 0");
+    if (!std::isfinite(s.sleep_time) || !(s.sleep_time > 0)) return bad("sleep_time must be finite and > 0");
+    return Status::ok();
 }
 
 }  // namespace hm::rt

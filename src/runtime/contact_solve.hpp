@@ -2,6 +2,8 @@
 // Internal to the runtime: World::step plans every body (the bilateral solve), calls
 // solve_contacts, then commits.
 #pragma once
+#include <functional>
+#include <string>
 #include <vector>
 
 #include "hybridmodal/colliders.hpp"
@@ -13,8 +15,14 @@ namespace hm::rt {
 /// Gauss-Seidel on the constrained responses of the bodies (velocity changes that keep each
 /// body's fortified rows and manipulation constraints): unilateral normal impulses, Coulomb
 /// friction (circular cone), restitution on impact. Changes works[i].u1 / q1 of bodies in contact.
+/// Sleeping bodies (Body::asleep; not planned) are left out, unless an awake body comes within
+/// reach of them: then `wake(i)` is called, which must wake and plan body i (false: it failed,
+/// and the body is left out).
 void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& works,
                     const std::vector<const Collider*>& colliders, const ContactSettings& settings,
-                    const Eigen::Vector3d& gravity);
+                    const Eigen::Vector3d& gravity, const std::function<bool(int)>& wake);
+
+/// Checks the settings; `where` starts the message.
+Status validate_contact_settings(const ContactSettings& settings, const std::string& where);
 
 }  // namespace hm::rt

@@ -418,6 +418,7 @@ Status plan_step(Body& b, const std::vector<const Manip*>& manips, const Eigen::
             }
             u1 = best_u;
             free -= std::min(hard_rows, best_rank);
+            if (exact && rb > 0) w.Gb_e = std::move(Gb_e), w.Sbb_e = std::move(Sbb_e);
         }
         v1 = u1.head(Q);
         if (b.floating) V1 = u1.segment<3>(Q), W1 = u1.tail<3>();
@@ -579,30 +580,64 @@ Eigen::Vector3d point_end(const Body& b, const StepWork& w, const std::vector<st
 Eigen::MatrixXd constrained_response(const Body& b, const StepWork& w, const Eigen::MatrixXd& Gc) {
     const Model& m = *b.model;
     const int Q = m.total_modes, D = static_cast<int>(Gc.cols());
-    // The bilateral rows at q1: boundary rows and manipulation rows, rigid columns on SE(3).
+    // Z = Z0 - A^-1 G^T S^+ G Z0, Z0 = A^-1 Gc^T, over the bilateral rows G = [G_b; G_m] at the
+    // step's linearisation: S = G A^-1 G^T (+ compliance of soft rows) eliminated by blocks as in
+    // plan_step: the boundary block S_bb (full rank) by its Cholesky factor (the cached one, or
+    // for exact rigid parts the one plan_step built in its last pass), the manipulation rows by a
+    // rank-revealing decomposition of their Schur complement (conflicting or redundant rows).
+    Eigen::MatrixXd Z = ainv_gt(b, w.Iinv, Gc);
     const int rb = m.boundary_rank, nm = static_cast<int>(w.manips.size());
-    Eigen::MatrixXd G = Eigen::MatrixXd::Zero(rb + 3 * nm, D);
-    Eigen::VectorXd eps = Eigen::VectorXd::Zero(rb + 3 * nm);
-    if (rb > 0) G.block(0, 0, rb, Q) = m.boundary_G;
+    const bool own_b = w.exact && rb > 0 && w.Gb_e.rows() == rb;
+    const Eigen::MatrixXd& Gb = own_b ? w.Gb_e : m.boundary_G;
+    const Eigen::LLT<Eigen::MatrixXd>& Sbb = own_b ? w.Sbb_e : b.schur.Sbb;
+    Eigen::MatrixXd rb_rhs;  // G_b Z0
+    if (rb > 0) rb_rhs = Gb * Z.topRows(Q);
+    if (nm == 0) {
+        if (rb > 0) Z.topRows(Q) -= b.schur.Ainv.asDiagonal() * (Gb.transpose() * Sbb.solve(rb_rhs));
+        return Z;
+    }
+    Eigen::MatrixXd Gm(3 * nm, D);
+    Eigen::VectorXd eps = Eigen::VectorXd::Zero(3 * nm);
     Eigen::MatrixXd r3(3, Q + (b.floating ? 6 : 0));
     Eigen::Vector3d t;
     for (int i = 0; i < nm; ++i) {
         manip_rows(b, *w.manips[i], w.q1, r3, t, w.h / w.hq);
-        G.middleRows(rb + 3 * i, 3) = r3.leftCols(D);
-        if (w.manips[i]->stiffness > 0) eps.segment<3>(rb + 3 * i).setConstant(1.0 / (w.h * w.hq * w.manips[i]->stiffness));
+        Gm.middleRows(3 * i, 3) = r3.leftCols(D);
+        if (w.manips[i]->stiffness > 0) eps.segment<3>(3 * i).setConstant(1.0 / (w.h * w.hq * w.manips[i]->stiffness));
     }
-    if (w.exact) apply_N(b, G, w.N.size() == b.rigid.size() ? w.N : rigid_jacobians(b, w.q1));
-    Eigen::MatrixXd Z = ainv_gt(b, w.Iinv, Gc);
-    if (G.rows() == 0) return Z;
-    const Eigen::MatrixXd AG = ainv_gt(b, w.Iinv, G);
-    Eigen::MatrixXd T = G * AG;
+    if (w.exact) apply_N(b, Gm.leftCols(Q), w.N.size() == b.rigid.size() ? w.N : rigid_jacobians(b, w.q1));
+    const Eigen::MatrixXd AGm = ainv_gt(b, w.Iinv, Gm);
+    Eigen::MatrixXd T = Gm * AGm;
     const double scale = T.diagonal().cwiseAbs().maxCoeff();
     T.diagonal() += eps;
+    Eigen::MatrixXd rm = Gm * Z;
+    Eigen::MatrixXd X;  // S_bb^-1 S_bm
+    if (rb > 0) {
+        const Eigen::MatrixXd Sbm = (Gb * b.schur.Ainv.asDiagonal()) * Gm.leftCols(Q).transpose();
+        X = Sbb.solve(Sbm);
+        T -= Sbm.transpose() * X;
+        rm -= X.transpose() * rb_rhs;
+    }
     Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod;
-    cod.setThreshold(scale > 0 ? 1e-10 : 1.0);
+    const double tmax = T.colwise().norm().maxCoeff();
+    cod.setThreshold(tmax > 1e-10 * scale && tmax > 0 ? std::max(1e-10, 1e-10 * scale / tmax) : 1.0);
     cod.compute(T);
-    Z -= AG * cod.solve(G * Z);
+    const Eigen::MatrixXd mu_m = cod.solve(rm);
+    if (rb > 0) Z.topRows(Q) -= b.schur.Ainv.asDiagonal() * (Gb.transpose() * (Sbb.solve(rb_rhs) - X * mu_m));
+    Z -= AGm * mu_m;
     return Z;
+}
+
+double rms_speed(const Body& b) {
+    const Model& m = *b.model;
+    double mass = 0;
+    for (const auto& R : m.regions) mass += R.mass;
+    double ke2 = b.v.squaredNorm();  // modal and rigid-part velocities: M-orthonormal, 2 KE = |v|^2
+    if (b.floating) {
+        ke2 += m.frame_mass * b.frame.V.squaredNorm() + b.frame.omega().dot(b.frame.L);
+        mass = m.frame_mass;
+    }
+    return mass > 0 ? std::sqrt(std::max(0.0, ke2) / mass) : 0.0;
 }
 
 void apply_velocity_change(const Body& b, StepWork& w, const Eigen::VectorXd& du) {

@@ -47,6 +47,10 @@ struct World::Impl {
         return (s.body && s.generation == id.generation) ? &*s.body : nullptr;
     }
     const rt::Body* get(BodyId id) const { return const_cast<Impl*>(this)->get(id); }
+    void wake_all() {
+        for (auto& s : bodies)
+            if (s.body) rt::wake(*s.body);
+    }
     Result<ConstraintId> add_constraint(BodyId id, const rt::Manip& c);
     ConstraintSlot* getc(ConstraintId id) {
         if (id.index == 0 || id.index > constraints.size()) return nullptr;
@@ -186,12 +190,14 @@ Status World::set_transform(BodyId id, const Eigen::Isometry3d& T) {
         b->frame.p = T * b->model->frame_com;
         rt::sync_transform(*b);
     }
+    rt::wake(*b);
     return Status::ok();
 }
 Status World::set_warping(BodyId id, bool on) {
     auto* b = impl_->get(id);
     if (!b) return Status::error("set_warping: " + bad_body(id));
     b->desc.warping = on;
+    rt::wake(*b);
     return Status::ok();
 }
 Status World::set_damping(BodyId id, double alpha, double beta) {
@@ -201,16 +207,18 @@ Status World::set_damping(BodyId id, double alpha, double beta) {
         return Status::error("set_damping: alpha, beta must be finite and >= 0");
     b->desc.alpha = alpha;
     b->desc.beta = beta;
+    rt::wake(*b);
     return Status::ok();
 }
 Status World::set_integrator(BodyId id, Integrator in) {
     auto* b = impl_->get(id);
     if (!b) return Status::error("set_integrator: " + bad_body(id));
     b->desc.integrator = in;
+    rt::wake(*b);
     return Status::ok();
 }
 void World::set_gravity(const Eigen::Vector3d& g) {
-    if (g.allFinite()) impl_->desc.gravity = g;
+    if (g.allFinite() && g != impl_->desc.gravity) impl_->desc.gravity = g, impl_->wake_all();
 }
 
 Status World::get_state(BodyId id, Eigen::VectorXd& q, Eigen::VectorXd& v) const {
@@ -229,6 +237,7 @@ Status World::set_state(BodyId id, const Eigen::VectorXd& q, const Eigen::Vector
     if (!q.allFinite() || !v.allFinite()) return Status::error("set_state: non-finite state");
     b->q = q;
     b->v = v;
+    rt::wake(*b);
     return Status::ok();
 }
 
@@ -242,6 +251,7 @@ Status World::add_node_force(BodyId id, int node, const Eigen::Vector3d& force) 
     if (!finite3(force)) return Status::error("add_node_force: non-finite force on node " + std::to_string(node));
     const auto [r, l] = m.node_copies[node].front();
     b->forces.emplace_back(m.regions[r].copy_offset + l, b->desc.transform.linear().transpose() * force);
+    rt::wake(*b);
     return Status::ok();
 }
 Status World::add_region_force(BodyId id, int region, const Eigen::Vector3d& force) {
@@ -255,6 +265,7 @@ Status World::add_region_force(BodyId id, int region, const Eigen::Vector3d& for
     const double total = R.node_mass.sum();
     const Eigen::Vector3d fm = b->desc.transform.linear().transpose() * force;
     for (int i = 0; i < R.local_nodes(); ++i) b->forces.emplace_back(R.copy_offset + i, fm * (R.node_mass[i] / total));
+    rt::wake(*b);
     return Status::ok();
 }
 Status World::clear_forces(BodyId id) {
@@ -286,6 +297,7 @@ Result<ConstraintId> World::Impl::add_constraint(BodyId id, const rt::Manip& c) 
     w.constraints[slot].c = c;
     w.constraints[slot].body = id;
     b->constraints.push_back(slot);
+    rt::wake(*b);
     return ConstraintId{slot + 1, w.constraints[slot].generation};
 }
 
@@ -345,12 +357,13 @@ Status World::set_constraint_target(ConstraintId id, const Eigen::Vector3d& targ
     if (!s) return Status::error("set_constraint_target: unknown or removed constraint handle");
     if (!finite3(target)) return Status::error("set_constraint_target: non-finite target");
     s->c->target = target;
+    if (auto* b = impl_->get(s->body)) rt::wake(*b);
     return Status::ok();
 }
 Status World::remove_constraint(ConstraintId id) {
     auto* s = impl_->getc(id);
     if (!s) return Status::error("remove_constraint: unknown or removed constraint handle");
-    if (auto* b = impl_->get(s->body)) std::erase(b->constraints, id.index - 1);
+    if (auto* b = impl_->get(s->body)) std::erase(b->constraints, id.index - 1), rt::wake(*b);
     s->c.reset();
     s->generation++;
     impl_->free_constraints.push_back(id.index - 1);
@@ -384,17 +397,22 @@ Status World::step(double dt) {
             run(0, n);
         }
     };
-    // 1. Every body's bilateral solve (fortified rows, manipulation constraints).
+    const auto& cs = impl_->desc.contact;
+    if (auto st = rt::validate_contact_settings(cs, "step"); !st) return st;
+    // 1. Every awake body's bilateral solve (fortified rows, manipulation constraints).
+    std::vector<uint8_t> pushed(n, 0);  // had forces or engine contacts this step (not at rest)
+    for (int i = 0; i < n; ++i) pushed[i] = !list[i]->forces.empty() || !list[i]->external.empty();
+    auto plan = [&](int i) {
+        std::vector<const rt::Manip*> manips;
+        for (uint32_t c : list[i]->constraints) manips.push_back(&*impl_->constraints[c].c);
+        results[i] = rt::plan_step(*list[i], manips, g, dt, works[i]);
+        list[i]->forces.clear();
+    };
     for_all([&](int b0, int b1) {
-        for (int i = b0; i < b1; ++i) {
-            std::vector<const rt::Manip*> manips;
-            for (uint32_t c : list[i]->constraints) manips.push_back(&*impl_->constraints[c].c);
-            results[i] = rt::plan_step(*list[i], manips, g, dt, works[i]);
-            list[i]->forces.clear();
-        }
+        for (int i = b0; i < b1; ++i)
+            if (!list[i]->asleep) plan(i);
     });
     // 2. Contact (colliders, engine contacts, other bodies) on the planned steps.
-    const auto& cs = impl_->desc.contact;
     bool any_external = false;
     for (auto* b : list) any_external = any_external || !b->external.empty();
     std::vector<const Collider*> colliders;
@@ -403,15 +421,41 @@ Status World::step(double dt) {
     bool all_planned = true;
     for (const auto& r : results) all_planned = all_planned && r.is_ok();
     if (cs.enabled && all_planned && (!colliders.empty() || any_external || (cs.body_body && n > 1)))
-        rt::solve_contacts(list, works, colliders, cs, g);
+        rt::solve_contacts(list, works, colliders, cs, g, [&](int i) {
+            rt::wake(*list[i]);
+            plan(i);
+            if (!results[i]) list[i]->asleep = true;  // left out; the step reports the error
+            return results[i].is_ok();
+        });
     for (auto* b : list) b->external.clear();
     // 3. Commit.
     for_all([&](int b0, int b1) {
         for (int i = b0; i < b1; ++i)
-            if (results[i]) results[i] = rt::commit_step(*list[i], works[i]);
+            if (!list[i]->asleep && results[i]) results[i] = rt::commit_step(*list[i], works[i]);
     });
     for (const auto& r : results)
         if (!r) return r;
+    // 4. Sleep: bodies at rest for sleep_time stop being stepped.
+    for (int i = 0; i < n; ++i) {
+        rt::Body& b = *list[i];
+        if (b.asleep) continue;
+        const double diag = b.model->bbox_diagonal > 0 ? b.model->bbox_diagonal : 1.0;
+        const bool resting = cs.sleep && b.desc.allow_sleep && b.constraints.empty() && !pushed[i] &&
+                             cs.enabled && b.last_contacts > 0 && rt::rms_speed(b) < cs.sleep_speed * diag;
+        b.still_time = resting ? b.still_time + dt : 0.0;
+        if (b.still_time >= cs.sleep_time) {
+            b.asleep = true;
+            b.v.setZero();
+            if (b.floating) b.frame.V.setZero(), b.frame.L.setZero();
+        }
+    }
+    return Status::ok();
+}
+
+Status World::wake(BodyId id) {
+    auto* b = impl_->get(id);
+    if (!b) return Status::error("wake: " + bad_body(id));
+    rt::wake(*b);
     return Status::ok();
 }
 
@@ -425,6 +469,7 @@ Result<ColliderId> World::add_collider(const Collider& c) {
         impl_->colliders.emplace_back();
     }
     impl_->colliders[slot].c = c;
+    impl_->wake_all();
     return ColliderId{slot + 1, impl_->colliders[slot].generation};
 }
 
@@ -434,6 +479,7 @@ Status World::remove_collider(ColliderId id) {
     s.c.reset();
     s.generation++;
     impl_->free_colliders.push_back(id.index - 1);
+    impl_->wake_all();
     return Status::ok();
 }
 
@@ -448,13 +494,16 @@ Status World::set_collider_pose(ColliderId id, const ColliderPose& pose, const C
     if (auto st = next.set_pose(pose); !st) return Status::error("set_collider_pose: " + st.message());
     if (auto st = next.set_velocity(velocity); !st) return Status::error("set_collider_pose: " + st.message());
     *c = std::move(next);
+    impl_->wake_all();
     return Status::ok();
 }
 
 Status World::set_collider_material(ColliderId id, const ContactMaterial& material) {
     Collider* c = impl_->getcol(id);
     if (!c) return Status::error("set_collider_material: invalid or stale collider handle");
-    return c->set_material(material);
+    if (auto st = c->set_material(material); !st) return st;
+    impl_->wake_all();
+    return Status::ok();
 }
 
 Status World::add_contact(BodyId id, const ExternalContact& e) {
@@ -474,6 +523,7 @@ Status World::add_contact(BodyId id, const ExternalContact& e) {
     if (!e.other_velocity.allFinite()) return Status::error("add_contact: other_velocity must be finite");
     if (auto st = validate_contact_material({e.friction, e.restitution}, "add_contact"); !st) return st;
     b->external.push_back(e);
+    rt::wake(*b);
     return Status::ok();
 }
 
@@ -578,6 +628,7 @@ Result<BodyStats> World::stats(BodyId id) const {
     s.constraint_iterations = b->last_iterations;
     s.boundary_residual = b->last_boundary_residual;
     s.contacts = b->last_contacts;
+    s.asleep = b->asleep;
     s.max_penetration = b->last_penetration;
     s.active_constraints = static_cast<int>(b->constraints.size());
     s.free_dofs = b->last_free_dofs ? b->last_free_dofs : m.free_dofs();
@@ -610,6 +661,7 @@ Status World::set_frame_velocity(BodyId id, const Eigen::Vector3d& v, const Eige
     b->frame.V = v;
     const Eigen::Matrix3d R = b->frame.R.toRotationMatrix();
     b->frame.L = R * b->model->frame_inertia * (R.transpose() * w);
+    rt::wake(*b);
     return Status::ok();
 }
 
