@@ -365,6 +365,26 @@ TEST_CASE("bad input: NaN/Inf, unknown handles, wrong sizes -> clear errors, wor
     CHECK(!world.step(-1).is_ok());
     CHECK(!world.step(0).is_ok());
     CHECK(!world.set_state(*body, Eigen::VectorXd::Zero(3), v0).is_ok());
+    // A finite but absurd state (nodes moved by ~1e200 m) is refused up front, not left to make
+    // the reconstruction NaN; so is a velocity that would get there at once. A large but
+    // meaningful one (a displacement of a few body sizes) is accepted.
+    {
+        const Eigen::VectorXd huge = Eigen::VectorXd::Constant(q0.size(), 1e200);
+        const auto e = world.set_state(*body, huge, v0);
+        CHECK_FALSE(e.is_ok());
+        CHECK(e.message().find("bounding-box diagonals") != std::string::npos);
+        CHECK_FALSE(world.set_state(*body, q0, huge).is_ok());
+        hm::World w2;
+        auto b2 = w2.create_body(world.model(*body));
+        REQUIRE(b2.is_ok());
+        Eigen::VectorXd big = q0;
+        big.setConstant(1.0);  // unit modal coordinates: O(1/sqrt(mass)) metres per mode
+        REQUIRE(w2.set_state(*b2, big, v0).is_ok());
+        REQUIRE(w2.step(0.01).is_ok());
+        std::vector<Eigen::Vector3d> x;
+        REQUIRE(w2.node_positions(*b2, x).is_ok());
+        for (const auto& p : x) CHECK(p.allFinite());
+    }
     BodyId bogus{42, 7};
     CHECK(world.add_node_force(bogus, 0, Eigen::Vector3d::Zero()).message().find("unknown or destroyed body handle") != std::string::npos);
     world.get_state(*body, q1, v1);

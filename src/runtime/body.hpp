@@ -69,6 +69,7 @@ struct Body {
     std::map<std::pair<const void*, int>, Eigen::Vector3d> contact_warm;
     int last_contacts = 0;
     double last_penetration = 0;
+    std::vector<double> q_limit;          ///< per region: largest |q_r| check_coordinates accepts
     bool asleep = false;                  ///< at rest: not stepped (ContactSettings::sleep)
     double still_time = 0;                ///< how long it has been at rest [s]
     Eigen::AlignedBox3d contact_box;      ///< world box of its contact samples over its last awake step
@@ -107,6 +108,13 @@ struct StepWork {
     Eigen::MatrixXd Gb_e;
     Eigen::LLT<Eigen::MatrixXd> Sbb_e{Eigen::MatrixXd(0, 0)};
 };
+
+/// Refuses coordinates no backend could reconstruct meaningfully: a node displaced by more than
+/// kMaxDisplacement bounding-box diagonals (|u_i| <= ||Phi_i||_F |q_r| per region r), which is also
+/// where single-precision reconstruction would overflow long before double does. O(Q) per call
+/// (the per-region limits are cached in the body). `where` starts the message.
+Status check_coordinates(Body& body, const Eigen::VectorXd& q, const std::string& where);
+inline constexpr double kMaxDisplacement = 1e6;
 
 /// Wakes a sleeping body (and restarts its rest timer).
 inline void wake(Body& b) { b.asleep = false, b.still_time = 0; }

@@ -458,6 +458,7 @@ Status commit_step(Body& b, StepWork& w) {
     double residual = w.residual;
     if (!q1.allFinite() || !v1.allFinite() || !V1.allFinite() || !W1.allFinite())
         return Status::error("step: the solve produced non-finite values; state left unchanged");
+    if (auto st = check_coordinates(b, q1, "step: the solve diverged"); !st) return st;
     if (b.floating) {
         Frame F = b.frame;  // committed only when finite
         if (frame_in_kkt) {
@@ -626,6 +627,28 @@ Eigen::MatrixXd constrained_response(const Body& b, const StepWork& w, const Eig
     if (rb > 0) Z.topRows(Q) -= b.schur.Ainv.asDiagonal() * (Gb.transpose() * (Sbb.solve(rb_rhs) - X * mu_m));
     Z -= AGm * mu_m;
     return Z;
+}
+
+Status check_coordinates(Body& b, const Eigen::VectorXd& q, const std::string& where) {
+    const Model& m = *b.model;
+    if (b.q_limit.size() != m.regions.size()) {
+        const double diag = m.bbox_diagonal > 0 ? m.bbox_diagonal : 1.0;
+        b.q_limit.clear();
+        for (const auto& R : m.regions) {
+            double worst = 0;  // largest ||Phi_i||_F over the region's nodes
+            for (int i = 0; i < R.local_nodes() && R.modes(); ++i) worst = std::max(worst, R.phi.middleRows(3 * i, 3).norm());
+            b.q_limit.push_back(worst > 0 ? kMaxDisplacement * diag / worst : std::numeric_limits<double>::infinity());
+        }
+    }
+    for (size_t r = 0; r < m.regions.size(); ++r) {
+        const auto& R = m.regions[r];
+        const double n = q.segment(R.offset, R.modes()).norm();
+        if (!(n <= b.q_limit[r]))
+            return Status::error(where + ": region '" + R.name + "' coordinates of norm " + std::to_string(n) +
+                                 " would displace nodes by more than " + std::to_string(kMaxDisplacement) +
+                                 " bounding-box diagonals (limit " + std::to_string(b.q_limit[r]) + "); state left unchanged");
+    }
+    return Status::ok();
 }
 
 double rms_speed(const Body& b) {

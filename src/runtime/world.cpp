@@ -235,6 +235,10 @@ Status World::set_state(BodyId id, const Eigen::VectorXd& q, const Eigen::Vector
         return Status::error("set_state: expected " + std::to_string(b->q.size()) + " reduced coordinates, got " +
                              std::to_string(q.size()) + " / " + std::to_string(v.size()));
     if (!q.allFinite() || !v.allFinite()) return Status::error("set_state: non-finite state");
+    if (auto st = rt::check_coordinates(*b, q, "set_state"); !st) return st;
+    // The first step moves q by about h v: a velocity that would leave the limit within a
+    // millisecond is as absurd (a finite v of 1e200 makes the next q overflow).
+    if (auto st = rt::check_coordinates(*b, 1e-3 * v, "set_state: velocity"); !st) return st;
     b->q = q;
     b->v = v;
     rt::wake(*b);
