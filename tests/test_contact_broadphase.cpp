@@ -1,0 +1,70 @@
+// Contact broadphase (src/runtime/contact_broadphase.hpp): the cluster bound
+// |x_i(q) - C| <= rho + reach . |q| must hold for every sample at any state, with and without
+// warping, and the gathered-row reconstruction must be the backends' maths.
+#include <doctest/doctest.h>
+
+#include <random>
+
+#include "hybridmodal/cpu_backend.hpp"
+#include "runtime/contact_broadphase.hpp"
+#include "test_util.hpp"
+
+namespace {
+
+// Sample k's position from every copy reconstructed by the CPU backend (the reference maths).
+Eigen::Vector3d backend_position(const hm::Model& m, const hm::rt::ContactSampling& s, int k, const std::vector<double>& copies) {
+    Eigen::Vector3d x = Eigen::Vector3d::Zero();
+    for (const auto& [copy, w] : s.samples[static_cast<size_t>(k)]) x += w * Eigen::Map<const Eigen::Vector3d>(&copies[3 * copy]);
+    return x;
+}
+
+}  // namespace
+
+TEST_CASE("contact broadphase: every sample lies within its cluster's bound at random states; gathered rows = backend") {
+    auto gen = hmtest::rng("contact broadphase");
+    std::normal_distribution<double> N(0, 1);
+    const std::vector<std::pair<std::string, hm::ModelPtr>> models = {
+        {"soft box with rigid core", hmtest::soft_box_with_core()},
+        {"free hybrid bar", hmtest::share(hm::bake(hmtest::box_mesh(8, 2, 2, 1.0, 0.25, 0.25), nullptr,
+                                                   hmtest::hybrid_bar_scene(12, -1, 0.75, false)))},
+    };
+    for (const auto& entry : models) {
+        const hm::Model& m = *entry.second;
+        CAPTURE(entry.first);
+        for (bool render : {false, true}) {
+            const auto s = hm::rt::build_contact_sampling(m, render);
+            REQUIRE(!s.samples.empty());
+            REQUIRE(!s.clusters.empty());
+            size_t members = 0;
+            for (const auto& c : s.clusters) members += c.members.size();
+            CHECK(members == s.samples.size());  // a partition of the samples
+            double tightest = 0;                 // largest (distance - rho) / reach seen: how tight
+            for (double scale : {0.0, 1e-3, 0.1, 1.0, 10.0}) {
+                for (int trial = 0; trial < 4; ++trial) {
+                    Eigen::VectorXd q(m.total_modes);
+                    for (int j = 0; j < q.size(); ++j) q[j] = scale * N(gen);
+                    const Eigen::VectorXd aq = q.cwiseAbs();
+                    for (bool warping : {false, true}) {
+                        std::vector<double> copies;
+                        hm::reconstruct_copies(m, q.data(), warping, copies);
+                        for (const auto& c : s.clusters) {
+                            const double bound = c.radius + hm::rt::cluster_reach(c, aq);
+                            for (int k : c.members) {
+                                const Eigen::Vector3d x = hm::rt::sample_position(s, m, k, q.data(), warping);
+                                const Eigen::Vector3d ref = backend_position(m, s, k, copies);
+                                CHECK((x - ref).norm() <= 1e-12 * (1 + ref.norm()));
+                                const double d = (x - c.center).norm();
+                                CHECK(d <= bound);
+                                const double reach = bound - c.radius;
+                                if (reach > 0) tightest = std::max(tightest, (d - c.radius) / reach);
+                            }
+                        }
+                    }
+                }
+            }
+            MESSAGE(entry.first << std::string(render ? " (render surface)" : " (tet boundary)") << ": " << s.samples.size() << " samples in "
+                                << s.clusters.size() << " clusters; tightest use of the bound " << tightest);
+            CHECK(tightest > 0.05);  // the bound is not vacuous: states come within 20x of it
+        }
+    }
+}
