@@ -27,7 +27,10 @@ TEST_CASE("contact broadphase: every sample lies within its cluster's bound at r
         {"soft box with rigid core", hmtest::soft_box_with_core()},
         {"free hybrid bar", hmtest::share(hm::bake(hmtest::box_mesh(8, 2, 2, 1.0, 0.25, 0.25), nullptr,
                                                    hmtest::hybrid_bar_scene(12, -1, 0.75, false)))},
+        {"fine soft box", hmtest::share(hm::bake(hmtest::box_mesh(16, 8, 8, 0.4, 0.2, 0.2), nullptr,
+                                                 hmtest::one_region_scene(1e5, 0.3, 1000, 12)))},
     };
+    bool multi = false;  // some cluster holds several samples (its radius is tested, not only its reach)
     for (const auto& entry : models) {
         const hm::Model& m = *entry.second;
         CAPTURE(entry.first);
@@ -36,7 +39,7 @@ TEST_CASE("contact broadphase: every sample lies within its cluster's bound at r
             REQUIRE(!s.samples.empty());
             REQUIRE(!s.clusters.empty());
             size_t members = 0;
-            for (const auto& c : s.clusters) members += c.members.size();
+            for (const auto& c : s.clusters) members += c.members.size(), multi = multi || c.members.size() > 1;
             CHECK(members == s.samples.size());  // a partition of the samples
             double tightest = 0;                 // largest (distance - rho) / reach seen: how tight
             for (double scale : {0.0, 1e-3, 0.1, 1.0, 10.0}) {
@@ -67,4 +70,5 @@ TEST_CASE("contact broadphase: every sample lies within its cluster's bound at r
             CHECK(tightest > 0.05);  // the bound is not vacuous: states come within 20x of it
         }
     }
+    CHECK(multi);
 }
