@@ -3,6 +3,9 @@
 // and sleeping on: once it sleeps) and, for comparison, off: the same body in the same state
 // (reduced state and frame copied before each timed step) stepped once in a world without
 // contact. Median step time over the last half of the run, same binary, same run.
+// For scenes with a separate render surface it also runs with `contact_samples: render_surface`
+// (the surface's vertices tested through their embedding) and reports, for both, how deep the
+// render surface (what a user sees) ends below the ground: the cost and the effect of the knob.
 // usage: bench_contact SCENE.json... [--steps N]
 #include <algorithm>
 #include <chrono>
@@ -24,8 +27,9 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "usage: bench_contact SCENE.json... [--steps N]\n");
         return 2;
     }
-    std::printf("| scene | reduced coordinates | contact off [us] | contact on, awake [us] | ratio | active contacts | asleep after [s] | "
-                "contact on, asleep [us] | ratio |\n|---|---|---|---|---|---|---|---|---|\n");
+    std::printf("| scene | samples | reduced coordinates | contact off [us] | contact on, awake [us] | ratio | active contacts | "
+                "render surface below the ground at rest [%% of diagonal] | asleep after [s] | contact on, asleep [us] | ratio |\n"
+                "|---|---|---|---|---|---|---|---|---|---|---|\n");
     for (const auto& path : scenes) {
         auto scene = hm::load_scene(path);
         if (!scene) {
@@ -40,7 +44,8 @@ int main(int argc, char** argv) {
         const auto model = std::make_shared<const hm::Model>(std::move(*baked));
         double lowest = 1e300;
         for (const auto& x : model->rest_positions) lowest = std::min(lowest, x.y());
-        double median[3] = {0, 0, 0}, slept = -1;
+        for (int render = 0; render < (model->render.from_tet_boundary ? 1 : 2); ++render) {
+        double median[3] = {0, 0, 0}, slept = -1, sunk = 0;
         int contacts = 0;
         // Contact off: the same body in the same state, stepped once without contact (a world
         // without colliders), before each timed step with contact: same states, same run.
@@ -50,6 +55,7 @@ int main(int argc, char** argv) {
         hm::World off(off_desc);
         hm::BodyDesc bd;
         bd.alpha = 2;
+        bd.contact_samples = render ? hm::ContactSamples::RenderSurface : hm::ContactSamples::TetBoundary;
         auto off_body = off.create_body(model, bd);
         if (!off_body) {
             std::fprintf(stderr, "%s: %s\n", path.c_str(), off_body.message().c_str());
@@ -95,14 +101,21 @@ int main(int argc, char** argv) {
             }
             std::nth_element(t.begin(), t.begin() + t.size() / 2, t.end());
             median[on] = t[t.size() / 2];
-            if (on == 1) contacts = world.stats(*body)->contacts;
+            if (on == 1) {
+                contacts = world.stats(*body)->contacts;
+                hm::HostVertices rv;
+                if (!world.render_vertices(*body, rv)) return 1;
+                for (int i = 0; i < rv.vertices; ++i) sunk = std::max(sunk, lowest - double(rv.positions[3 * i + 1]));
+            }
         }
         std::nth_element(t_off.begin(), t_off.begin() + t_off.size() / 2, t_off.end());
         median[0] = t_off[t_off.size() / 2];
-        std::printf("| %s | %d | %.1f | %.1f | %.1fx | %d | %s | %.2f | %.2fx |\n", path.c_str(), model->total_modes, median[0],
-                    median[1], median[1] / std::max(median[0], 1e-9), contacts,
+        std::printf("| %s | %s | %d | %.1f | %.1f | %.1fx | %d | %.3f | %s | %.2f | %.2fx |\n", path.c_str(),
+                    render ? "render surface" : "tet boundary", model->total_modes, median[0], median[1],
+                    median[1] / std::max(median[0], 1e-9), contacts, 100 * sunk / model->bbox_diagonal,
                     slept < 0 ? "never" : std::to_string(slept).substr(0, 4).c_str(), median[2],
                     median[2] / std::max(median[0], 1e-9));
+        }
     }
     return 0;
 }
