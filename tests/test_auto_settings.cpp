@@ -10,6 +10,7 @@
 
 #include "cli/scene_runner.cpp"   // NOLINT(bugprone-suspicious-include)
 #include "cli/auto_settings.cpp"  // NOLINT(bugprone-suspicious-include)
+#include "cli/reference_drive.cpp"  // NOLINT(bugprone-suspicious-include)
 #include "test_util.hpp"
 
 using namespace hm;
@@ -211,4 +212,64 @@ TEST_CASE("cli: bench, tradeoff (+ --replot), autobake and atlas run and write w
         CHECK(text.find("| base |") != std::string::npos);
         CHECK(text.find("| ok |") != std::string::npos);
     }
+}
+
+TEST_CASE("reference: an orient action on a rigid region is driven rigidly with free translation; exact beats warped") {
+    // A bar 1 x 0.2 x 0.2 m clamped at x = 0, soft flesh (E 1e5), rigid block for x > 0.75,
+    // the block turned by pi/2 about the bar axis over 1 s (orientation only), under gravity.
+    TetMesh mesh = hmtest::box_mesh(8, 2, 2, 1.0, 0.2, 0.2);
+    SceneDesc s = hmtest::hybrid_bar_scene(20, -1, 0.75, true);
+    s.simulation.dt = 0.01;
+    s.simulation.alpha = 1.0;
+    ActionDesc turn;
+    turn.type = ActionDesc::Type::Orient;
+    turn.region = "block";
+    turn.keys = {{{0, 0, 0, 0}}, {{1, 1.5707963267948966, 0, 0}}};
+    s.actions.push_back(turn);
+    const SceneCase c = SceneCase::from_memory(s, mesh, "turned_bar");
+    auto base = bake_case(c, Knobs{}, nullptr);
+    REQUIRE_MESSAGE(base.is_ok(), base.message());
+    const Model& m = **base;
+    ReferenceOptions ro;
+    ro.frames = 120;
+    auto ref = run_reference(c, m.tet_region, ro);
+    REQUIRE_MESSAGE(ref.is_ok(), ref.message());
+    REQUIRE(ref->finite);
+    CHECK(ref->orients_driven == 1);
+    CHECK(ref->orients_skipped == 0);
+    // The block's nodes at the end: a rigid motion of their rest positions by the target rotation.
+    std::vector<int> nodes;
+    for (size_t t = 0; t < mesh.tets.size(); ++t)
+        if (s.regions[static_cast<size_t>(m.tet_region[t])].name == "block")
+            for (int v : mesh.tets[t]) nodes.push_back(v);
+    std::sort(nodes.begin(), nodes.end());
+    nodes.erase(std::unique(nodes.begin(), nodes.end()), nodes.end());
+    REQUIRE(nodes.size() > 4);
+    const auto& x = ref->nodes.back();
+    Eigen::Vector3d c0 = Eigen::Vector3d::Zero(), c1 = Eigen::Vector3d::Zero();
+    for (int v : nodes) c0 += mesh.nodes[static_cast<size_t>(v)], c1 += x[static_cast<size_t>(v)];
+    c0 /= double(nodes.size()), c1 /= double(nodes.size());
+    const Eigen::Matrix3d R = Eigen::AngleAxisd(1.5707963267948966, Eigen::Vector3d::UnitX()).toRotationMatrix();
+    double worst = 0;
+    for (int v : nodes) worst = std::max(worst, (x[static_cast<size_t>(v)] - c1 - R * (mesh.nodes[static_cast<size_t>(v)] - c0)).norm());
+    MESSAGE("reference block: off the target rigid motion by " << worst << " m; its centre moved " << (c1 - c0).transpose() << " m");
+    CHECK(worst < 1e-9);
+    CHECK(c1.y() < c0.y() - 1e-3);  // free translation: it sags under gravity
+    // The reduced model with exact rigid kinematics is nearer this reference than the paper's form.
+    double err[2] = {0, 0};
+    for (int i = 0; i < 2; ++i) {
+        Knobs k;
+        k.rigid_kinematics = i == 0 ? RigidKinematics::Exact : RigidKinematics::Warped;
+        RunOptions o;
+        o.frames = ro.frames;
+        o.timing_reps = 1;
+        auto run = run_reduced(c, *base, k, o);
+        REQUIRE_MESSAGE(run.is_ok(), run.message());
+        REQUIRE(run->finite);
+        auto cmp = compare(m, *run, *ref, tip_node(m));
+        REQUIRE_MESSAGE(cmp.is_ok(), cmp.message());
+        err[i] = cmp->rms_mean;
+    }
+    MESSAGE("rms error against the driven reference: exact " << err[0] << ", warped " << err[1] << " of the diagonal");
+    CHECK(err[0] < err[1]);
 }

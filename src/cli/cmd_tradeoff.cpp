@@ -26,6 +26,7 @@ struct TradeArgs {
     int reps = 3;
     std::vector<int> modes{5, 10, 20, 40, 80};
     bool quiet = false;
+    std::string only;  ///< run the baseline and this knob's rows only (no dt/4 reference)
 };
 
 struct Row {
@@ -254,10 +255,11 @@ int run_tradeoff(const TradeArgs& a) {
     }
     const Model& base = ev.base();
     const SceneDesc& S = C.scene;
-    ev.set_fine_scale(0.25);
+    ev.set_fine_scale(a.only.empty() ? 0.25 : 0.0);
 
     std::vector<Row> rows;
     auto add = [&](const std::string& knob, const std::string& value, const Knobs& k) {
+        if (!a.only.empty() && knob != "baseline" && knob != a.only && !(a.only == "modes" && knob == "modes_default_cap")) return;
         log(knob + " = " + value + " ...");
         Row r{knob, value, ev.measure(k)};
         if (!r.m.error.empty()) log("  " + r.m.error);
@@ -319,6 +321,14 @@ int run_tradeoff(const TradeArgs& a) {
         kn.warping = w;
         add("warping", w ? "on" : "off", kn);
     }
+    bool rigid = false;
+    for (const auto& R : base.regions) rigid = rigid || R.kind == RegionKind::Rigid;
+    if (rigid)
+        for (RigidKinematics rk : {RigidKinematics::Exact, RigidKinematics::Warped}) {
+            Knobs kn;
+            kn.rigid_kinematics = rk;
+            add("rigid_kinematics", rk == RigidKinematics::Exact ? "exact" : "warped", kn);
+        }
 
     // ---- table ----
     auto ref1 = ev.reference(1.0);
@@ -336,10 +346,16 @@ int run_tradeoff(const TradeArgs& a) {
                   << fmt((*ref1)->max_drag_miss) << " of the diagonal";
             notes.push_back(d.str());
         }
-        if (orients)
-            notes.push_back(std::to_string(orients) +
-                            " orient action(s): NOT applied in the reference; errors compare a reduced run with the orient "
-                            "actions skipped too (timing, boundary deviation and volume come from the full scene)");
+        if (orients && ref1 && (*ref1)->orients_driven > 0)
+            notes.push_back(std::to_string((*ref1)->orients_driven) +
+                            " orient action(s) on rigid regions: in the reference the region's nodes are placed rigidly at the "
+                            "target rotation about their own centre of mass after each step (free translation; about the "
+                            "dragged node when a drag holds one of them), as the reduced model's exact rigid kinematics does");
+        if (orients && (!ref1 || (*ref1)->orients_skipped > 0))
+            notes.push_back(std::to_string(ref1 ? (*ref1)->orients_skipped : orients) +
+                            " orient action(s) (on deformable regions, anchored rigid parts or a free body): NOT applied in "
+                            "the reference; errors compare a reduced run with the orient actions skipped too (timing, "
+                            "boundary deviation and volume come from the full scene)");
         notes.push_back("errors are fractions of the rest bbox diagonal (" + fmt(base.bbox_diagonal, 4) +
                         " m); RMS over nodes per step, mean/max over the run; reference = CorotationalFem at the same dt, "
                         "consistent with the scene's mass setting and backward Euler");
@@ -413,6 +429,9 @@ void add_tradeoff(CLI::App& app, int& rc) {
     c->add_option("--reps", a->reps, "timing repetitions per setting (default 3)");
     c->add_option("--modes", a->modes, "mode counts to sweep (default 5 10 20 40 80)");
     c->add_flag("--quiet", a->quiet, "no progress on stderr");
+    c->add_option("--only", a->only,
+                  "run the baseline and one knob's rows only (modes, dt, constrained_nodes, integrator, mass, render_path, "
+                  "warping, rigid_kinematics), without the dt/4 reference: a quick comparison");
     c->callback([a, &rc] { rc = run_tradeoff(*a); });
 }
 

@@ -2,6 +2,8 @@
 // The action handling is copied from cmd_simulate.cpp (not shared with it).
 #include "cli/scene_runner.hpp"
 
+#include "cli/reference_drive.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -142,6 +144,7 @@ SceneDesc apply_knobs(const SceneDesc& scene, const Knobs& k, const Model* base)
     if (k.lumped) s.lumped_mass = *k.lumped;
     if (k.integrator) s.simulation.integrator = *k.integrator;
     if (k.warping) s.simulation.warping = *k.warping;
+    if (k.rigid_kinematics) s.simulation.rigid_kinematics = *k.rigid_kinematics;
     return s;
 }
 
@@ -423,10 +426,14 @@ Result<ReferenceRun> run_reference(const SceneCase& c, const std::vector<int32_t
             forces.emplace_back(&act, std::move(nodes));
         } else if (act.type == ActionDesc::Type::Drag) {
             drags.push_back({&act, nearest_node(c.mesh.nodes, act.near)});
-        } else {
-            ++out.orients_skipped;
         }
     }
+    // Orient actions on rigid regions: driven rigidly with free translation (reference_drive.hpp).
+    std::vector<RigidDrive> orients = rigid_drives(scene, c.mesh, tet_region, ref, out.orients_skipped);
+    for (auto& d : orients)
+        for (const auto& dr : drags)
+            if (std::find(d.nodes.begin(), d.nodes.end(), dr.node) != d.nodes.end()) d.pivot = dr.node;
+    out.orients_driven = static_cast<int>(orients.size());
     out.drags = static_cast<int>(drags.size());
     Eigen::VectorXd fg(3 * n);
     for (int i = 0; i < n; ++i) fg.segment<3>(3 * i) = ref.lumped_mass()[i] * scene.simulation.gravity;
@@ -507,6 +514,7 @@ Result<ReferenceRun> run_reference(const SceneCase& c, const std::vector<int32_t
                 break;
             }
         }
+        apply_rigid_drives(ref, orients, t0, t1);
         if (o.post_step) o.post_step(ref, s, t1);
         if (!ref.positions().allFinite()) {
             out.finite = false;
@@ -622,10 +630,18 @@ Measured Evaluator::measure(const Knobs& k, bool record_render) {
     for (const auto& R : model->regions)
         if (R.kind == RegionKind::Deformable) out.deformable_modes += R.modes();
     out.free_dofs = model->free_dofs();
+    auto ref = reference(k.dt_scale);
+    if (!ref) {
+        out.error = "reference: " + ref.message();
+        return out;
+    }
+    // Orient actions the reference drives (rigid regions of an anchored body) are compared as
+    // they are; when it had to leave some out, the error is measured on a reduced run without them.
+    const bool skip_orient = orient_ && (*ref)->orients_skipped > 0;
     RunOptions o;
     o.frames = frames_;
     o.timing_reps = reps_;
-    o.record_render = record_render && !orient_;
+    o.record_render = record_render && !skip_orient;
     auto run = run_reduced(c_, model, k, o);
     if (!run) {
         out.error = "run: " + run.message();
@@ -634,7 +650,7 @@ Measured Evaluator::measure(const Knobs& k, bool record_render) {
     out.run = std::move(run.value());
     const ReducedRun* for_error = &out.run;
     ReducedRun skipped;
-    if (orient_) {  // the reference cannot apply orient actions: compare a run without them
+    if (skip_orient) {
         RunOptions o2 = o;
         o2.timing_reps = 1;
         o2.skip_orient = true;
@@ -651,11 +667,6 @@ Measured Evaluator::measure(const Knobs& k, bool record_render) {
     out.recon_ms = out.run.median_recon_ms;
     out.ms_per_step = out.run.median_frame_ms;
     out.ms_per_frame = out.ms_per_step / k.dt_scale;
-    auto ref = reference(k.dt_scale);
-    if (!ref) {
-        out.error = "reference: " + ref.message();
-        return out;
-    }
     auto cmp = compare(*model, *for_error, **ref, tip_node(*model));
     if (!cmp) {
         out.error = "compare: " + cmp.message();

@@ -53,6 +53,7 @@ struct Knobs {
     std::optional<Integrator> integrator;   ///< unset: the scene's
     std::optional<bool> lumped;             ///< unset: the scene's
     std::optional<bool> warping;            ///< unset: the scene's
+    std::optional<RigidKinematics> rigid_kinematics;  ///< unset: the scene's (exact or the paper's warped form)
     EmbeddingPath path = EmbeddingPath::ThroughNodes;  ///< render path (ThroughNodes = tet nodes first)
 
     /// Bake-relevant part only (modes, cap, mass) as a key for caching models.
@@ -120,7 +121,9 @@ struct ReferenceRun {
     double median_step_ms = 0;
     bool finite = true;
     std::string failure;
-    int drags = 0, orients_skipped = 0;
+    int drags = 0;
+    int orients_skipped = 0;        ///< orient actions the reference left out (deformable region, anchored rigid part, free body)
+    int orients_driven = 0;         ///< orient actions on rigid regions, driven rigidly with free translation
     int compliance_updates = 0;     ///< drag compliance measurements (3 trial solves per dragged node each)
     double max_drag_miss = 0;       ///< max |x_p - target| after a step / bbox diagonal
 };
