@@ -12,7 +12,7 @@
 namespace {
 
 // Sample k's position from every copy reconstructed by the CPU backend (the reference maths).
-Eigen::Vector3d backend_position(const hm::Model& m, const hm::rt::ContactSampling& s, int k, const std::vector<double>& copies) {
+Eigen::Vector3d backend_position(const hm::Model& /*m*/, const hm::rt::ContactSampling& s, int k, const std::vector<double>& copies) {
     Eigen::Vector3d x = Eigen::Vector3d::Zero();
     for (const auto& [copy, w] : s.samples[static_cast<size_t>(k)]) x += w * Eigen::Map<const Eigen::Vector3d>(&copies[3 * copy]);
     return x;

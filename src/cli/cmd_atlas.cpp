@@ -14,6 +14,7 @@
 // ground. Stacking (two bodies) is not covered: the reference simulates one body.
 #include <algorithm>
 #include <chrono>
+#include <optional>
 #include <cmath>
 #include <fstream>
 #include <iomanip>
@@ -104,6 +105,28 @@ std::string verdict(const Outcome& o) {
     if (o.rms > 0.05) return "INACCURATE (> 5%)";
     if (o.rms > 0.01) return "approx. (1-5%)";
     return "ok";
+}
+
+// Runs the reduced case, timing it per step, and fills the outcome's run fields (o.ms, ran,
+// finite, failure and the run's maxima). On a run error: o.failure set, nothing returned.
+std::optional<ReducedRun> timed_run(const SceneCase& sc, const ModelPtr& model, const RunOptions& ro, const Case& k, Outcome& o) {
+    const auto t0 = std::chrono::steady_clock::now();
+    auto run = run_reduced(sc, model, Knobs{}, ro);
+    o.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() / k.steps;
+    if (!run) {
+        o.failure = "run: " + run.message();
+        return std::nullopt;
+    }
+    o.ran = true;
+    o.finite = run->finite;
+    o.failure = run->failure;
+    o.max_w = run->max_w;
+    o.max_w_def = run->max_w_deformable;
+    o.boundary = run->max_boundary_deviation;
+    o.volume = run->max_abs_volume_change;
+    o.residual = run->max_constraint_residual;
+    o.distortion = run->max_rigid_distortion;
+    return std::move(run.value());
 }
 
 Outcome run_contact_case(const Case& k);
@@ -226,22 +249,8 @@ Outcome run_case(const Case& k) {
         }
         return Status::ok();
     };
-    const auto t0 = std::chrono::steady_clock::now();
-    auto run = run_reduced(sc, *model, Knobs{}, ro);
-    o.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() / k.steps;
-    if (!run) {
-        o.failure = "run: " + run.message();
-        return o;
-    }
-    o.ran = true;
-    o.finite = run->finite;
-    o.failure = run->failure;
-    o.max_w = run->max_w;
-    o.max_w_def = run->max_w_deformable;
-    o.boundary = run->max_boundary_deviation;
-    o.volume = run->max_abs_volume_change;
-    o.residual = run->max_constraint_residual;
-    o.distortion = run->max_rigid_distortion;
+    auto run = timed_run(sc, *model, ro, k, o);
+    if (!run) return o;
     for (size_t st = 0; st < run->nodes.size() && driven; ++st) {
         const Eigen::Matrix3d R = block_rotation((st + 1) * k.dt);
         for (int p : block)
@@ -410,22 +419,8 @@ Outcome run_contact_case(const Case& k) {
     RunOptions ro;
     ro.frames = k.steps;
     ro.measure_w = true;
-    const auto t0 = std::chrono::steady_clock::now();
-    auto run = run_reduced(sc, *model, Knobs{}, ro);
-    o.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() / k.steps;
-    if (!run) {
-        o.failure = "run: " + run.message();
-        return o;
-    }
-    o.ran = true;
-    o.finite = run->finite;
-    o.failure = run->failure;
-    o.max_w = run->max_w;
-    o.max_w_def = run->max_w_deformable;
-    o.boundary = run->max_boundary_deviation;
-    o.volume = run->max_abs_volume_change;
-    o.residual = run->max_constraint_residual;
-    o.distortion = run->max_rigid_distortion;
+    auto run = timed_run(sc, *model, ro, k, o);
+    if (!run) return o;
     // Energy: W_in(t) = sum_i m_i g.(x_i(t) - x_i(0)) from the node trajectory and the lumped masses.
     std::vector<double> mass(m.rest_positions.size(), 0.0);
     for (size_t i = 0; i < mass.size(); ++i)

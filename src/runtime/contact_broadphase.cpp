@@ -12,17 +12,17 @@
 namespace hm::rt {
 namespace {
 
+// Cells per bounding-box diagonal of the grid that groups samples: ~10^2 clusters on a surface.
+constexpr double kCellsPerDiagonal = 12.0;
+
+}  // namespace
+
 SampleCopies copies_of(const EmbeddedVertex& e) {
     SampleCopies c;
     for (int j = 0; j < 4; ++j)
         if (e.weight[j] != 0) c.emplace_back(e.copy[j], e.weight[j]);
     return c;
 }
-
-// Cells per bounding-box diagonal of the grid that groups samples: ~10^2 clusters on a surface.
-constexpr double kCellsPerDiagonal = 12.0;
-
-}  // namespace
 
 ContactSampling build_contact_sampling(const Model& m, bool render_surface) {
     ContactSampling s;

@@ -51,6 +51,9 @@ struct ContactSampling {
     std::vector<std::vector<CopyRows>> rows;  ///< per sample
 };
 
+/// The node copies and non-zero weights of an embedded point.
+SampleCopies copies_of(const EmbeddedVertex& e);
+
 /// Samples of `model`: the render surface through its embedding, or the tet-boundary nodes.
 ContactSampling build_contact_sampling(const Model& model, bool render_surface);
 

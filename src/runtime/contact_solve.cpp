@@ -48,13 +48,6 @@ Eigen::Matrix3d frame_of(const Eigen::Vector3d& n) {
     return B;
 }
 
-Copies copies_of(const EmbeddedVertex& e) {
-    Copies c;
-    for (int j = 0; j < 4; ++j)
-        if (e.weight[j] != 0) c.emplace_back(e.copy[j], e.weight[j]);
-    return c;
-}
-
 // The tet-mesh boundary of a body at the end of the step, as a surface (vertex i = node nodes[i]).
 struct Hull {
     SurfaceMesh mesh;
@@ -425,7 +418,8 @@ Status validate_contact_settings(const ContactSettings& s, const std::string& wh
     if (s.iterations < 1) return bad("iterations must be >= 1 (got " + std::to_string(s.iterations) + ")");
     if (!std::isfinite(s.margin) || s.margin < 0) return bad("margin must be finite and >= 0");
     if (!std::isfinite(s.slop) || s.slop < 0) return bad("slop must be finite and >= 0");
-    if (auto st = validate_contact_material({s.body_friction, s.body_restitution}, where + ": contact.body_*"); !st) return st;
+    const bool material_ok = std::isfinite(s.body_friction) && s.body_friction >= 0 && s.body_restitution >= 0 && s.body_restitution <= 1;
+    if (!material_ok) return validate_contact_material({s.body_friction, s.body_restitution}, where + ": contact.body_*");
     if (!std::isfinite(s.sleep_speed) || s.sleep_speed < 0) return bad("sleep_speed must be finite and >= 0");
     if (!std::isfinite(s.sleep_time) || !(s.sleep_time > 0)) return bad("sleep_time must be finite and > 0");
     return Status::ok();

@@ -614,7 +614,7 @@ Eigen::MatrixXd constrained_response(const Body& b, const StepWork& w, const Eig
     Eigen::MatrixXd rm = Gm * Z;
     Eigen::MatrixXd X;  // S_bb^-1 S_bm
     if (rb > 0) {
-        const Eigen::MatrixXd Sbm = (Gb * b.schur.Ainv.asDiagonal()) * Gm.leftCols(Q).transpose();
+        const Eigen::MatrixXd Sbm = (own_b ? Eigen::MatrixXd(Gb * b.schur.Ainv.asDiagonal()) : b.schur.GbAinv) * Gm.leftCols(Q).transpose();
         X = Sbb.solve(Sbm);
         T -= Sbm.transpose() * X;
         rm -= X.transpose() * rb_rhs;
