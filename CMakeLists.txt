@@ -42,6 +42,10 @@ file(GLOB HM_CORE_SOURCES CONFIGURE_DEPENDS
   src/mesh/*.cpp src/fem/*.cpp src/bake/*.cpp src/model/*.cpp src/scene/*.cpp
   src/runtime/*.cpp src/backend/cpu/*.cpp src/reference/*.cpp src/contact/*.cpp)
 add_library(hybridmodal ${HM_CORE_SOURCES})
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  # the fused basis pass (modal_pass.cpp): multiply-adds contract to FMA in its AVX2/AVX-512 paths
+  set_source_files_properties(src/backend/cpu/modal_pass.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=fast")
+endif()
 add_library(hybridmodal::hybridmodal ALIAS hybridmodal)
 target_include_directories(hybridmodal
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>

@@ -37,10 +37,12 @@ struct RegionModel {
     double mass = 0;                 ///< [kg]
     Eigen::Vector3d center_of_mass = Eigen::Vector3d::Zero();  ///< [m]
     Eigen::Matrix3d inertia = Eigen::Matrix3d::Zero();         ///< about the centre of mass [kg m^2]
-    /// Derived: float copy of the basis, interleaved per node for one streaming pass:
-    /// rows 6i..6i+2 = Phi_i, rows 6i+3..6i+5 = Psi_i (6n x k). Used by the CPU
-    /// reconstruction and the force projection's rotations (half the bytes of double).
-    Eigen::MatrixXf basis_f;
+    /// Derived: float copy of the basis, node-major for one streaming pass: node i's block
+    /// is 6 rows of basis_stride floats at basis_f[6 * basis_stride * i]: Phi_i x, y, z,
+    /// then Psi_i x, y, z (k values, zero-padded to basis_stride, a multiple of 16). Used
+    /// by the CPU reconstruction and the warped force projection (half the bytes of double).
+    std::vector<float> basis_f;
+    int basis_stride = 0;
     /// Derived: sum_i m_i Phi_i^T (k x 3): the projection of a uniform acceleration a
     /// (gravity without warping) is mass_phi * a.
     Eigen::MatrixXd mass_phi;

@@ -119,10 +119,6 @@ struct FrameState {
     Eigen::Vector3d angular_momentum = Eigen::Vector3d::Zero();  ///< about the com, world [kg m^2/s]
 };
 
-/// The engine may run the world's parallel work on its own task system:
-/// call fn(begin, end) over [0, count) split as it likes, and return when done.
-using ParallelFor = std::function<void(int count, const std::function<void(int begin, int end)>& fn)>;
-
 struct WorldDesc {
     Eigen::Vector3d gravity{0, -9.81, 0};  ///< [m/s^2], world space
     ParallelFor parallel_for;              ///< nullptr: the world uses up to `threads` std::threads
@@ -158,6 +154,10 @@ struct BodyStats {
     double max_penetration = 0;       ///< deepest contact penetration after the last step [m] (0: none)
     int free_dofs = 0;                ///< reduced DOFs left after all hard constraints
     bool asleep = false;              ///< at rest and not stepped (ContactSettings::sleep)
+    /// The last step took its body-force projection from the reconstruction that preceded it
+    /// (one pass over the basis per frame: render_vertices / reconstruct_model_batch on a
+    /// backend that supports_projection(), with no point force on a free body in between).
+    bool projection_reused = false;
 };
 
 /// Threshold of BodyStats::large_twist [rad].

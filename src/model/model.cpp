@@ -65,11 +65,16 @@ Status Model::finalize() {
         }
         for (int t : R.tets)
             if (t < 0 || t >= static_cast<int>(tets.size())) return Status::error(where + "tet index out of range");
-        R.basis_f.resize(6 * nl, k);
-        for (int i = 0; i < nl && k > 0; ++i) {  // k = 0: a fully anchored rigid block (no data)
-            R.basis_f.middleRows(6 * i, 3) = R.phi.middleRows(3 * i, 3).cast<float>();
-            R.basis_f.middleRows(6 * i + 3, 3) = R.psi.middleRows(3 * i, 3).cast<float>();
-        }
+        R.basis_stride = (k + 15) / 16 * 16;
+        R.basis_f.assign(static_cast<size_t>(6) * R.basis_stride * nl, 0.0f);
+        for (int i = 0; i < nl; ++i)  // k = 0: a fully anchored rigid block (no data)
+            for (int c = 0; c < 3; ++c) {
+                float* row = R.basis_f.data() + static_cast<size_t>(R.basis_stride) * (6 * i + c);
+                for (int j = 0; j < k; ++j) {
+                    row[j] = static_cast<float>(R.phi(3 * i + c, j));
+                    row[3 * R.basis_stride + j] = static_cast<float>(R.psi(3 * i + c, j));
+                }
+            }
         R.mass_phi.setZero(k, 3);
         for (int i = 0; i < nl && k > 0; ++i) R.mass_phi += R.node_mass[i] * R.phi.middleRows(3 * i, 3).transpose();
         R.offset = off;

@@ -54,6 +54,12 @@ struct Frame {
     }
 };
 
+/// Threads a body's own basis pass may use (the world's, when it steps one body).
+struct PassContext {
+    int threads = 1;
+    const ParallelFor* pf = nullptr;
+};
+
 struct Body {
     ModelPtr model;
     bool floating = false;
@@ -76,6 +82,14 @@ struct Body {
     SchurCache schur;
     /// Rigid regions with reduced coordinates (exact rigid kinematics; rigid_kinematics.hpp).
     std::vector<RigidMap> rigid;
+    /// The warped projection of `field` at `q` handed over by the last reconstruction
+    /// (ReconstructBatch::fields); reduced_force uses it when q and field match exactly.
+    struct FusedProjection {
+        bool valid = false;
+        Eigen::VectorXd q, f;
+        ForceField field;
+    } fused;
+    bool last_reused = false;             ///< the last step's field projection came from `fused`
     double last_residual = 0;
     double last_boundary_residual = 0;
     int last_iterations = 0;
@@ -105,6 +119,7 @@ struct StepWork {
     std::vector<Eigen::MatrixXd> N;  ///< exact rigid parts: dq/d(twist) at q1 (point_velocity_rows; built on first use)
     /// Exact rigid parts: plan_step's boundary rows of its last pass (rigid columns on SE(3)) and
     /// the Cholesky factor of G_b A^-1 G_b^T (reused by constrained_response).
+    PassContext pass;            ///< threads for the body's own basis pass (set by the world)
     Eigen::MatrixXd Gb_e;
     Eigen::LLT<Eigen::MatrixXd> Sbb_e{Eigen::MatrixXd(0, 0)};
 };
@@ -151,13 +166,20 @@ void apply_velocity_change(const Body& body, StepWork& work, const Eigen::Vector
 /// only when every value is finite; otherwise returns an error and leaves it.
 Status step_body(Body& body, const std::vector<const Manip*>& manips, const Eigen::Vector3d& gravity_world, double h);
 
-/// Reduced generalised force: f_hat = sum_i Phi_i^T R_i^T f_i (+ gravity from lumped masses),
-/// all in model space. For a floating body `accel` is the frame's linear acceleration and
-/// `omega` its angular velocity (model axes): each node also feels the inertial forces
-/// -m_i accel (linear) and -m_i omega x (omega x r_i) (centrifugal, r_i from the rest com).
-Eigen::VectorXd reduced_force(const Body& body, const Eigen::Vector3d& gravity_model,
-                              const Eigen::Vector3d& accel = Eigen::Vector3d::Zero(),
-                              const Eigen::Vector3d& omega = Eigen::Vector3d::Zero());
+/// The uniform body-force field the modes of `body` feel in its next step when no point
+/// force is applied (model axes): gravity on an anchored body; on a free body gravity
+/// less the frame's acceleration, which cancel exactly, and the centrifugal field of the
+/// frame's spin. plan_step adds -(sum of point forces)/M for a free body. The CPU backend
+/// projects this field while it reconstructs, so the next step need not stream the basis.
+ForceField predicted_field(const Body& body, const Eigen::Vector3d& gravity_world);
+
+/// Reduced generalised force: f_hat = sum_i Phi_i^T R_i^T f_i, all in model space, for the
+/// uniform field `field` (f_i = m_i (accel - omega x (omega x (X_i - center)))) plus the
+/// body's point forces (exact, double). With warping the field's projection comes from the
+/// last reconstruction's fused pass when it was made for exactly this q and field, else
+/// from one pass over the float basis (modal_pass.hpp).
+Eigen::VectorXd reduced_force(const Body& body, const ForceField& field, const PassContext& ctx = {},
+                              bool* reused = nullptr);
 
 /// Model-space position of one node copy (the same maths as copy_positions, one node).
 Eigen::Vector3d copy_position(const Body& body, int copy);

@@ -3,62 +3,77 @@
 
 #include "hybridmodal/cpu_backend.hpp"
 #include "hybridmodal/warping.hpp"
+#include "backend/cpu/modal_pass.hpp"
 #include "runtime/body.hpp"
 
 namespace hm::rt {
 
-Eigen::VectorXd reduced_force(const Body& body, const Eigen::Vector3d& g_in, const Eigen::Vector3d& accel,
-                              const Eigen::Vector3d& omega) {
+ForceField predicted_field(const Body& b, const Eigen::Vector3d& gravity_world) {
+    const Model& m = *b.model;
+    const Eigen::Matrix3d Rt = b.desc.transform.linear();
+    ForceField F;
+    F.center = m.frame_com;
+    if (b.floating) {
+        F.omega = Rt.transpose() * b.frame.omega();  // gravity moves the frame, not the modes
+    } else if (b.desc.gravity) {
+        F.accel = Rt.transpose() * gravity_world;
+    }
+    return F;
+}
+
+namespace {
+
+bool same(const ForceField& a, const ForceField& b) {
+    return a.accel == b.accel && a.omega == b.omega && a.center == b.center;
+}
+
+}  // namespace
+
+Eigen::VectorXd reduced_force(const Body& body, const ForceField& field, const PassContext& ctx, bool* reused) {
+    if (reused) *reused = false;
     const Model& m = *body.model;
     Eigen::VectorXd f = Eigen::VectorXd::Zero(m.total_modes);
     const bool warping = body.desc.warping;
-    // Uniform body force per unit mass: gravity minus the frame's acceleration.
-    const Eigen::Vector3d g = (body.desc.gravity ? g_in : Eigen::Vector3d::Zero()) - accel;
-    const bool spin = omega.squaredNorm() > 0;
-    const bool gravity = g.squaredNorm() > 0 || spin;
-    // Point forces per copy, grouped per region.
-    std::vector<std::vector<std::pair<int, Eigen::Vector3d>>> per(m.regions.size());
-    for (const auto& [c, F] : body.forces) per[m.copy_region[c]].emplace_back(m.copy_local[c], F);
-    for (size_t r = 0; r < m.regions.size(); ++r) {
-        const auto& R = m.regions[r];
-        const int k = R.modes();
-        if (k == 0 || (!gravity && per[r].empty())) continue;
-        const Eigen::Map<const Eigen::VectorXd> qr(body.q.data() + R.offset, k);
-        auto body_force = [&](const RegionModel& Rg, int i) -> Eigen::Vector3d {
-            Eigen::Vector3d a = g;
-            if (spin) a -= omega.cross(omega.cross(m.rest_positions[Rg.nodes[i]] - m.frame_com));
-            return Rg.node_mass[i] * a;
-        };
-        if (gravity && !warping && !spin) {
-            // Uniform acceleration without warping: precomputed projection (exact, double).
-            f.segment(R.offset, k) += R.mass_phi * g;
-            for (const auto& [l, F] : per[r]) f.segment(R.offset, k) += R.phi.middleRows<3>(3 * l).transpose() * F;
-        } else if (gravity) {
-            // Every node carries m_i a: stacked local forces R(w_i)^T f_i, then Phi^T. With
-            // warping both passes stream the float interleaved basis (R(w) and the
-            // projection to ~1e-7 relative); without warping the double basis is used.
-            const int n = R.local_nodes();
-            if (warping) {
-                const Eigen::VectorXf y = R.basis_f * qr.cast<float>();
-                Eigen::VectorXf fl = Eigen::VectorXf::Zero(6 * n);
-                for (int i = 0; i < n; ++i)
-                    fl.segment<3>(6 * i) =
-                        warp::apply_RT<double>(y.segment<3>(6 * i + 3).cast<double>(), body_force(R, i)).cast<float>();
-                for (const auto& [l, F] : per[r])
-                    fl.segment<3>(6 * l) += warp::apply_RT<double>(R.psi.middleRows<3>(3 * l) * qr, F).cast<float>();
-                f.segment(R.offset, k) += (R.basis_f.transpose() * fl).cast<double>();
+    const bool spin = field.omega.squaredNorm() > 0;
+    if (field.accel.squaredNorm() > 0 || spin) {
+        if (warping) {
+            // One pass over the float basis (R(w) and the projection to ~1e-7 relative), or
+            // the same pass's result from the reconstruction that preceded this step.
+            const auto& P = body.fused;
+            if (P.valid && same(P.field, field) && P.q.size() == body.q.size() && P.q == body.q) {
+                f = P.f;
+                if (reused) *reused = true;
             } else {
-                Eigen::VectorXd fl(3 * n);
-                for (int i = 0; i < n; ++i) fl.segment<3>(3 * i) = body_force(R, i);
-                for (const auto& [l, F] : per[r]) fl.segment<3>(3 * l) += F;
-                f.segment(R.offset, k) += R.phi.transpose() * fl;
+                cpu::PassBody pb;
+                pb.q = body.q.data();
+                pb.field = &field;
+                pb.projection = f.data();
+                cpu::modal_pass(m, &pb, 1, ctx.threads, ctx.pf);
             }
         } else {
-            for (const auto& [l, F] : per[r]) {
-                const Eigen::Vector3d Fl = warping ? warp::apply_RT<double>(R.psi.middleRows<3>(3 * l) * qr, F) : F;
-                f.segment(R.offset, k) += R.phi.middleRows<3>(3 * l).transpose() * Fl;
+            for (const auto& R : m.regions) {
+                const int k = R.modes();
+                if (k == 0) continue;
+                if (!spin) {  // uniform acceleration without warping: precomputed projection (exact, double)
+                    f.segment(R.offset, k) += R.mass_phi * field.accel;
+                    continue;
+                }
+                Eigen::VectorXd fl(3 * R.local_nodes());
+                for (int i = 0; i < R.local_nodes(); ++i)
+                    fl.segment<3>(3 * i) =
+                        R.node_mass[i] * (field.accel - field.omega.cross(field.omega.cross(m.rest_positions[R.nodes[i]] - field.center)));
+                f.segment(R.offset, k) += R.phi.transpose() * fl;
             }
         }
+    }
+    // Point forces: per node, exact (double).
+    for (const auto& [c, F] : body.forces) {
+        const auto& R = m.regions[m.copy_region[c]];
+        const int k = R.modes(), l = m.copy_local[c];
+        if (k == 0) continue;
+        const Eigen::Map<const Eigen::VectorXd> qr(body.q.data() + R.offset, k);
+        const Eigen::Vector3d Fl = warping ? warp::apply_RT<double>(R.psi.middleRows<3>(3 * l) * qr, F) : F;
+        f.segment(R.offset, k) += R.phi.middleRows<3>(3 * l).transpose() * Fl;
     }
     return f;
 }

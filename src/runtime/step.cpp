@@ -208,26 +208,28 @@ Status plan_step(Body& b, const std::vector<const Manip*>& manips, const Eigen::
     const Eigen::Matrix3d Rt = b.desc.transform.linear();  // model -> world rotation
     const Eigen::Vector3d g_model = Rt.transpose() * gravity_world;
 
-    // Floating frame: external force and torque (model axes), the frame's acceleration
-    // and angular velocity for the inertial forces seen by the modes.
-    Eigen::Vector3d F_l = Eigen::Vector3d::Zero(), tau_l = Eigen::Vector3d::Zero(), acc = Eigen::Vector3d::Zero(),
-                    om = Eigen::Vector3d::Zero();
+    // Floating frame: external force and torque (model axes). The modes feel the uniform
+    // field of predicted_field (gravity, or the frame's inertial forces), and on a free body
+    // the frame acceleration of the point forces, -(sum F)/M.
+    Eigen::Vector3d F_l = Eigen::Vector3d::Zero(), tau_l = Eigen::Vector3d::Zero();
+    ForceField field = predicted_field(b, gravity_world);
     if (b.floating) {
         if (b.desc.gravity) F_l += m.frame_mass * g_model;
         // Torque of the point forces about the com: only their nodes are reconstructed.
+        Eigen::Vector3d Fp = Eigen::Vector3d::Zero();
         for (const auto& [c, F] : b.forces) {
-            F_l += F;
+            Fp += F;
             tau_l += (copy_position(b, c) - m.frame_com).cross(F);
         }
-        acc = F_l / m.frame_mass;
-        om = Rt.transpose() * b.frame.omega();
+        F_l += Fp;
+        if (!b.forces.empty()) field.accel -= Fp / m.frame_mass;
     }
     // Exact rigid kinematics (rigid_kinematics.hpp): rigid regions' velocities are body
     // twists, their coordinates follow the pose nonlinearly, and the rows are corrected.
     const bool exact = b.desc.warping && b.desc.rigid_kinematics == RigidKinematics::Exact && !b.rigid.empty();
     if (exact)
         for (auto& g : b.rigid) update_singular_band(g, b.q.data() + g.offset, b.v.data() + g.offset);
-    Eigen::VectorXd f = reduced_force(b, g_model, acc, om);
+    Eigen::VectorXd f = reduced_force(b, field, w.pass, &b.last_reused);
     if (exact)
         for (const auto& g : b.rigid) f.segment(g.offset, g.k) += gyroscopic_force(g, b.v.data() + g.offset);
 

@@ -52,6 +52,40 @@ struct World::Impl {
             if (s.body) rt::wake(*s.body);
     }
     Result<ConstraintId> add_constraint(BodyId id, const rt::Manip& c);
+    /// Reconstructs a batch of `bodies` (batch order) and, when the backend can, projects each
+    /// warped body's next-step field in the same pass (rt::Body::fused; reduced_force uses it).
+    Status reconstruct_fused(ReconstructBatch& batch, rt::Body* const* list, HostVertices* out) {
+        const int nb = batch.bodies;
+        std::vector<ForceField> fields(nb);
+        std::vector<const ForceField*> ptrs(nb, nullptr);
+        std::vector<double> proj;
+        bool any = false;
+        if (backend->supports_projection() && nb > 0) {
+            for (int i = 0; i < nb; ++i) {
+                list[i]->fused.valid = false;
+                if (!list[i]->desc.warping) continue;
+                fields[i] = rt::predicted_field(*list[i], desc.gravity);
+                if (fields[i].accel.squaredNorm() > 0 || fields[i].omega.squaredNorm() > 0) ptrs[i] = &fields[i], any = true;
+            }
+            if (any) {
+                proj.resize(static_cast<size_t>(nb) * batch.model->total_modes);
+                batch.fields = ptrs.data();
+                batch.projections = proj.data();
+            }
+        }
+        const Status st = backend->reconstruct(batch, out);
+        if (!st || !any) return st;
+        const int Q = batch.model->total_modes;
+        for (int i = 0; i < nb; ++i) {
+            if (!ptrs[i]) continue;
+            auto& F = list[i]->fused;
+            F.valid = true;
+            F.q = list[i]->q;
+            F.field = fields[i];
+            F.f = Eigen::Map<const Eigen::VectorXd>(proj.data() + static_cast<size_t>(i) * Q, Q);
+        }
+        return st;
+    }
     ConstraintSlot* getc(ConstraintId id) {
         if (id.index == 0 || id.index > constraints.size()) return nullptr;
         auto& s = constraints[id.index - 1];
@@ -104,7 +138,10 @@ Status check_movable(const Model& m) {
 }
 }  // namespace
 
-World::World(const WorldDesc& desc) : impl_(std::make_unique<Impl>()) { impl_->desc = desc; }
+World::World(const WorldDesc& desc) : impl_(std::make_unique<Impl>()) {
+    impl_->desc = desc;
+    impl_->backend = make_cpu_backend(std::max(1, desc.threads), desc.parallel_for);
+}
 World::~World() = default;
 World::World(World&&) noexcept = default;
 World& World::operator=(World&&) noexcept = default;
@@ -409,6 +446,10 @@ Status World::step(double dt) {
     auto plan = [&](int i) {
         std::vector<const rt::Manip*> manips;
         for (uint32_t c : list[i]->constraints) manips.push_back(&*impl_->constraints[c].c);
+        // One body: its own basis pass may use the world's threads (else bodies run in parallel).
+        works[i].pass = n == 1 ? rt::PassContext{std::max(1, impl_->desc.threads),
+                                                  impl_->desc.parallel_for ? &impl_->desc.parallel_for : nullptr}
+                               : rt::PassContext{};
         results[i] = rt::plan_step(*list[i], manips, g, dt, works[i]);
         list[i]->forces.clear();
     };
@@ -547,7 +588,7 @@ Status World::node_positions(BodyId id, std::vector<Eigen::Vector3d>& out) const
 }
 
 Status World::render_vertices(BodyId id, HostVertices& out) {
-    const auto* b = impl_->get(id);
+    auto* b = impl_->get(id);
     if (!b) return Status::error("render_vertices: " + bad_body(id));
     ReconstructBatch batch;
     batch.model = b->model.get();
@@ -561,7 +602,8 @@ Status World::render_vertices(BodyId id, HostVertices& out) {
     batch.transforms = T;
     const uint8_t warp = b->desc.warping ? 1 : 0;
     batch.warping = &warp;
-    return impl_->backend->reconstruct(batch, &out);
+    rt::Body* bodies[1] = {b};
+    return impl_->reconstruct_fused(batch, bodies, &out);
 }
 
 Status World::reconstruct_model_batch(const ModelPtr& model, ReconstructTarget target, HostVertices* out,
@@ -569,15 +611,17 @@ Status World::reconstruct_model_batch(const ModelPtr& model, ReconstructTarget t
     if (!model) return Status::error("reconstruct_model_batch: null model");
     std::vector<double> q, T;
     std::vector<uint8_t> warp;
+    std::vector<rt::Body*> list;
     if (order) order->clear();
     for (const auto& id : bodies()) {
-        const auto* b = impl_->get(id);
+        auto* b = impl_->get(id);
         if (b->model != model) continue;
         q.insert(q.end(), b->q.data(), b->q.data() + b->q.size());
         const Eigen::Matrix<double, 3, 4> M = b->desc.transform.matrix().topRows<3>();
         for (int r = 0; r < 3; ++r)
             for (int c = 0; c < 4; ++c) T.push_back(M(r, c));
         warp.push_back(b->desc.warping ? 1 : 0);
+        list.push_back(b);
         if (order) order->push_back(id);
     }
     ReconstructBatch batch;
@@ -587,7 +631,7 @@ Status World::reconstruct_model_batch(const ModelPtr& model, ReconstructTarget t
     batch.q = q.data();
     batch.transforms = T.data();
     batch.warping = warp.data();
-    return impl_->backend->reconstruct(batch, out);
+    return impl_->reconstruct_fused(batch, list.data(), out);
 }
 
 Result<BodyStats> World::stats(BodyId id) const {
@@ -595,6 +639,7 @@ Result<BodyStats> World::stats(BodyId id) const {
     if (!b) return Result<BodyStats>::failure("stats: " + bad_body(id));
     const Model& m = *b->model;
     BodyStats s;
+    s.projection_reused = b->last_reused;
     s.kinetic_energy = 0.5 * b->v.squaredNorm();
     if (b->floating) s.kinetic_energy += 0.5 * m.frame_mass * b->frame.V.squaredNorm() + 0.5 * b->frame.omega().dot(b->frame.L);
     for (const auto& R : m.regions)

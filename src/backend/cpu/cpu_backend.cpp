@@ -5,6 +5,7 @@
 
 #include "hybridmodal/cpu_backend.hpp"
 #include "hybridmodal/warping.hpp"
+#include "backend/cpu/modal_pass.hpp"
 
 namespace hm {
 
@@ -35,17 +36,11 @@ void reconstruct_copies(const Model& model, const double* q, bool warping, std::
 
 void reconstruct_copies_f(const Model& model, const double* q, bool warping, std::vector<float>& out) {
     out.resize(3 * static_cast<size_t>(model.total_copies));
-    for (const auto& R : model.regions) {
-        const int k = R.modes();
-        const Eigen::VectorXf qr = Eigen::Map<const Eigen::VectorXd>(q + R.offset, k).cast<float>();
-        const Eigen::VectorXf y = k ? Eigen::VectorXf(R.basis_f * qr) : Eigen::VectorXf::Zero(6 * R.local_nodes());
-        for (int i = 0; i < R.local_nodes(); ++i) {
-            const Eigen::Vector3f uL = y.segment<3>(6 * i);
-            const Eigen::Vector3f u = warping ? warp::apply_W<float>(y.segment<3>(6 * i + 3), uL) : uL;
-            float* o = out.data() + 3 * static_cast<size_t>(R.copy_offset + i);
-            o[0] = u.x(), o[1] = u.y(), o[2] = u.z();  // displacement: rest positions are added in double
-        }
-    }
+    cpu::PassBody b;
+    b.q = q;
+    b.warping = warping;
+    b.displacement = out.data();
+    cpu::modal_pass(model, &b, 1, 1, nullptr);
 }
 
 namespace {
@@ -69,42 +64,79 @@ Eigen::Vector3d direct_vertex(const Model& model, const EmbeddedVertex& ev, cons
 
 class CpuBackend final : public ReconstructionBackend {
 public:
-    explicit CpuBackend(int threads) : threads_(std::max(1, threads)) {}
+    CpuBackend(int threads, ParallelFor pf) : threads_(std::max(1, threads)), pf_(std::move(pf)) {}
     [[nodiscard]] std::string name() const override { return "cpu"; }
+    [[nodiscard]] bool supports_projection() const override { return true; }
 
     Status reconstruct(const ReconstructBatch& batch, HostVertices* out) override {
         if (!batch.model) return Status::error("cpu backend: batch has no model");
         if (batch.bodies < 0 || (batch.bodies > 0 && !batch.q)) return Status::error("cpu backend: bad batch");
         const Model& m = *batch.model;
+        const int nb = batch.bodies;
         const int nv = target_vertex_count(m, batch.target);
         HostVertices local;
         HostVertices& o = out ? *out : local;
-        o.bodies = batch.bodies;
+        o.bodies = nb;
         o.vertices = nv;
-        o.positions.assign(3 * static_cast<size_t>(nv) * batch.bodies, 0.0f);
-        o.normals.assign(batch.normals ? 3 * static_cast<size_t>(nv) * batch.bodies : 0, 0.0f);
+        o.positions.assign(3 * static_cast<size_t>(nv) * nb, 0.0f);
+        o.normals.assign(batch.normals ? 3 * static_cast<size_t>(nv) * nb : 0, 0.0f);
+        const bool direct = batch.target == ReconstructTarget::Render && batch.path == EmbeddingPath::Direct;
+        const bool project = batch.fields && batch.projections;
+        const size_t nc = 3 * static_cast<size_t>(m.total_copies);
+        // 1. One fused pass over the basis for the whole batch: every body's node copies
+        //    (unless the direct path reconstructs per vertex) and the requested projections.
+        const bool reuse = !direct && !project && nb == 1 && cache_id == m.instance_id &&
+                           cache_warping == (!batch.warping || batch.warping[0] != 0) &&
+                           cache_q.size() == static_cast<size_t>(m.total_modes) &&
+                           std::equal(cache_q.begin(), cache_q.end(), batch.q);
+        if (!reuse && (!direct || project)) {
+            copies_.resize(direct ? 0 : nc * nb);
+            std::vector<cpu::PassBody> pb(nb);
+            for (int b = 0; b < nb; ++b) {
+                pb[b].q = batch.q + static_cast<size_t>(b) * m.total_modes;
+                pb[b].warping = batch.warping ? batch.warping[b] != 0 : true;
+                pb[b].displacement = direct ? nullptr : copies_.data() + nc * b;
+                if (project) {
+                    double* P = batch.projections + static_cast<size_t>(b) * m.total_modes;
+                    std::fill_n(P, m.total_modes, 0.0);
+                    pb[b].field = batch.fields[b];
+                    pb[b].projection = batch.fields[b] ? P : nullptr;
+                }
+            }
+            cpu::modal_pass(m, pb.data(), nb, threads_, pf_ ? &pf_ : nullptr);
+            if (nb == 1 && !direct) {
+                cache_id = m.instance_id;
+                cache_warping = pb[0].warping;
+                cache_q.assign(batch.q, batch.q + m.total_modes);
+            } else {
+                cache_id = 0;
+            }
+        }
+        // 2. Per body: gather the vertices, transform, normals (bodies split over the threads).
         auto work = [&](int b0, int b1) {
-            std::vector<float> copies;
             std::vector<double> pos;
-            for (int b = b0; b < b1; ++b) body(m, batch, b, o, copies, pos);
+            for (int b = b0; b < b1; ++b) body(m, batch, b, o, direct ? nullptr : copies_.data() + nc * b, pos);
         };
-        if (threads_ > 1 && batch.bodies > 1) {
+        if (pf_ && nb > 1) {
+            pf_(nb, work);
+        } else if (threads_ > 1 && nb > 1) {
             std::vector<std::thread> pool;
-            const int per = (batch.bodies + threads_ - 1) / threads_;
-            for (int t = 0; t < threads_; ++t) {
-                const int b0 = t * per, b1 = std::min(batch.bodies, b0 + per);
+            const int per = (nb + threads_ - 1) / threads_;
+            for (int t = 1; t < threads_; ++t) {
+                const int b0 = t * per, b1 = std::min(nb, b0 + per);
                 if (b0 < b1) pool.emplace_back(work, b0, b1);
             }
+            work(0, std::min(nb, per));
             for (auto& th : pool) th.join();
         } else {
-            work(0, batch.bodies);
+            work(0, nb);
         }
         return Status::ok();
     }
 
 private:
-    void body(const Model& m, const ReconstructBatch& batch, int b, HostVertices& o, std::vector<float>& copies,
-                     std::vector<double>& pos) {
+    void body(const Model& m, const ReconstructBatch& batch, int b, HostVertices& o, const float* copies,
+              std::vector<double>& pos) {
         const double* q = batch.q + static_cast<size_t>(b) * m.total_modes;
         const bool warping = batch.warping ? batch.warping[b] != 0 : true;
         Eigen::Matrix3d Rw = Eigen::Matrix3d::Identity();
@@ -118,27 +150,12 @@ private:
         const auto& emb = render ? m.render.embedding : m.node_embedding;
         const int nv = static_cast<int>(emb.size());
         pos.resize(3 * static_cast<size_t>(nv));
-        if (render && batch.path == EmbeddingPath::Direct) {
+        if (!copies) {
             for (int v = 0; v < nv; ++v) {
                 const Eigen::Vector3d x = direct_vertex(m, emb[v], q, warping);
                 pos[3 * v] = x.x(), pos[3 * v + 1] = x.y(), pos[3 * v + 2] = x.z();
             }
         } else {
-            // Reuse the node copies when the same state is reconstructed again (e.g. the tet
-            // nodes and then the render mesh of one body in one frame).
-            if (batch.bodies == 1 && cache_id == m.instance_id && cache_warping == warping &&
-                cache_q.size() == static_cast<size_t>(m.total_modes) &&
-                std::equal(cache_q.begin(), cache_q.end(), q)) {
-                copies = cache_copies;
-            } else {
-                reconstruct_copies_f(m, q, warping, copies);
-                if (batch.bodies == 1) {
-                    cache_id = m.instance_id;
-                    cache_warping = warping;
-                    cache_q.assign(q, q + m.total_modes);
-                    cache_copies = copies;
-                }
-            }
             for (int v = 0; v < nv; ++v) {
                 Eigen::Vector3d x = Eigen::Vector3d::Zero();
                 for (int j = 0; j < 4; ++j)
@@ -171,15 +188,20 @@ private:
         }
     }
     int threads_;
-    // single-body copy cache, keyed by the model's instance id and the state
+    ParallelFor pf_;
+    std::vector<float> copies_;  // the last pass's node-copy displacements, bodies x 3 x total_copies
+    // which single-body state copies_ holds (keyed by the model's instance id and q)
     uint64_t cache_id = 0;
     bool cache_warping = true;
     std::vector<double> cache_q;
-    std::vector<float> cache_copies;
 };
 
 }  // namespace
 
-std::unique_ptr<ReconstructionBackend> make_cpu_backend(int threads) { return std::make_unique<CpuBackend>(threads); }
+std::string cpu_vector_path() { return cpu::simd_name(cpu::simd_path()); }
+
+std::unique_ptr<ReconstructionBackend> make_cpu_backend(int threads, ParallelFor parallel_for) {
+    return std::make_unique<CpuBackend>(threads, std::move(parallel_for));
+}
 
 }  // namespace hm

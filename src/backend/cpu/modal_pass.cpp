@@ -1,0 +1,232 @@
+// The fused per-node pass (modal_pass.hpp). One node's block of the node-major float
+// basis is 6 rows of `stride` floats (Phi_i x,y,z, then Psi_i x,y,z; k padded with
+// zeros to a multiple of 16). Per node and body: the 6 dot products with q, then W(w) Phi_i q and R(w)^T f_i, then 3 axpys of the Phi
+// rows into the body's float accumulator: all from the block while it is in L1, so
+// the basis streams from memory once per pass, for every body of the batch together.
+//
+// The same source is compiled for the x86-64 baseline, AVX2+FMA and AVX-512 (function
+// target attributes, chosen at run time), and plainly elsewhere. Lane-wise partial sums
+// keep the reductions vectorisable without reassociating floats behind the compiler's back.
+#include "backend/cpu/modal_pass.hpp"
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <atomic>
+#include <cstdlib>
+#include <cstring>
+#include <thread>
+#include <vector>
+
+#include "hybridmodal/warping.hpp"
+
+#if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
+#define HM_X86_DISPATCH 1
+#define HM_ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define HM_X86_DISPATCH 0
+#define HM_ALWAYS_INLINE inline
+#endif
+
+namespace hm::cpu {
+namespace {
+
+constexpr int kChunk = 64;  // nodes per partial sum of the projection (fixed: results do not depend on threads)
+
+struct ChunkArgs {
+    const Model* m;
+    const RegionModel* R;
+    PassBody* bodies;
+    const float* qf;   // count x stride: padded float q of each body (region part)
+    float* acc;        // count x stride: projection accumulators (bodies with a field)
+    int b0, b1;        // bodies
+    int n0, n1;        // local nodes
+};
+
+// One node, one body. Disp: also write the displacement. All 6 dot products are formed
+// either way (the Phi rows are read for the projection anyway), so that w and therefore
+// the projection are bit-identical whether or not the pass also reconstructs.
+template <int L, bool Disp>
+HM_ALWAYS_INLINE void node_body(const float* __restrict blk, int s, const float* __restrict q, bool warping,
+                                const Eigen::Vector3d* fnode, float* __restrict acc, float* __restrict disp) {
+    float part[6][L];
+    for (int r = 0; r < 6; ++r)
+        for (int l = 0; l < L; ++l) part[r][l] = 0.0f;
+    for (int j = 0; j < s; j += L)
+        for (int r = 0; r < 6; ++r)
+            for (int l = 0; l < L; ++l) part[r][l] += blk[r * s + j + l] * q[j + l];
+    float y[6];
+    for (int r = 0; r < 6; ++r) {
+        float t = 0.0f;
+        for (int l = 0; l < L; ++l) t += part[r][l];
+        y[r] = t;
+    }
+    const Eigen::Vector3f w(y[3], y[4], y[5]);
+    if constexpr (Disp) {
+        const Eigen::Vector3f uL(y[0], y[1], y[2]);
+        const Eigen::Vector3f u = warping ? warp::apply_W<float>(w, uL) : uL;
+        disp[0] = u.x(), disp[1] = u.y(), disp[2] = u.z();
+    }
+    if (fnode) {
+        const Eigen::Vector3d fl = warping ? warp::apply_RT<double>(w.cast<double>(), *fnode) : *fnode;
+        const float f0 = static_cast<float>(fl.x()), f1 = static_cast<float>(fl.y()), f2 = static_cast<float>(fl.z());
+        const float* __restrict p0 = blk;
+        const float* __restrict p1 = blk + s;
+        const float* __restrict p2 = blk + 2 * s;
+        for (int j = 0; j < s; ++j) acc[j] += p0[j] * f0 + p1[j] * f1 + p2[j] * f2;
+    }
+}
+
+template <int L>
+HM_ALWAYS_INLINE void chunk_impl(const ChunkArgs& a) {
+    const RegionModel& R = *a.R;
+    const int s = R.basis_stride;
+    for (int i = a.n0; i < a.n1; ++i) {
+        const float* blk = R.basis_f.data() + static_cast<size_t>(6) * s * i;
+        const Eigen::Vector3d X = a.m->rest_positions[R.nodes[i]];
+        for (int b = a.b0; b < a.b1; ++b) {
+            const PassBody& pb = a.bodies[b];
+            Eigen::Vector3d f;
+            const Eigen::Vector3d* fp = nullptr;
+            if (pb.field) {
+                const ForceField& F = *pb.field;
+                f = R.node_mass[i] * (F.accel - F.omega.cross(F.omega.cross(X - F.center)));
+                fp = &f;
+            }
+            const float* q = a.qf + static_cast<size_t>(b) * s;
+            float* acc = a.acc + static_cast<size_t>(b) * s;
+            if (pb.displacement)
+                node_body<L, true>(blk, s, q, pb.warping, fp, acc, pb.displacement + 3 * static_cast<size_t>(R.copy_offset + i));
+            else if (fp)
+                node_body<L, false>(blk, s, q, pb.warping, fp, acc, nullptr);
+        }
+    }
+}
+
+void chunk_baseline(const ChunkArgs& a) { chunk_impl<8>(a); }
+#if HM_X86_DISPATCH
+__attribute__((target("avx2,fma"))) void chunk_avx2(const ChunkArgs& a) { chunk_impl<8>(a); }
+__attribute__((target("avx512f,avx512vl,avx512bw,avx512dq,avx2,fma"))) void chunk_avx512(const ChunkArgs& a) {
+    chunk_impl<16>(a);
+}
+#endif
+
+Simd best_supported() {
+#if HM_X86_DISPATCH
+    __builtin_cpu_init();
+    if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bw") &&
+        __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("fma"))
+        return Simd::Avx512;
+    if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) return Simd::Avx2;
+#endif
+    return Simd::Baseline;
+}
+
+Simd initial_path() {
+    Simd s = best_supported();
+    if (const char* e = std::getenv("HM_SIMD")) {
+        Simd cap = s;
+        if (std::strcmp(e, "baseline") == 0) cap = Simd::Baseline;
+        else if (std::strcmp(e, "avx2") == 0) cap = Simd::Avx2;
+        else if (std::strcmp(e, "avx512") == 0) cap = Simd::Avx512;
+        s = std::min(s, cap);
+    }
+    return s;
+}
+
+std::atomic<int>& path_slot() {
+    static std::atomic<int> p{static_cast<int>(initial_path())};
+    return p;
+}
+
+void run_chunk(const ChunkArgs& a) {
+    switch (static_cast<Simd>(path_slot().load(std::memory_order_relaxed))) {
+#if HM_X86_DISPATCH
+        case Simd::Avx512: chunk_avx512(a); return;
+        case Simd::Avx2: chunk_avx2(a); return;
+#endif
+        default: chunk_baseline(a); return;
+    }
+}
+
+// fn(begin, end) over [0, items) on up to `threads` workers (or the engine's parallel_for).
+void parallel(int items, int threads, const ParallelFor* pf, const std::function<void(int, int)>& fn) {
+    if (items <= 0) return;
+    if (pf && *pf && items > 1) return (*pf)(items, fn);
+    const int T = std::min(threads, items);
+    if (T <= 1) return fn(0, items);
+    std::vector<std::thread> pool;
+    const int per = (items + T - 1) / T;
+    for (int t = 1; t < T; ++t) {
+        const int a = t * per, b = std::min(items, a + per);
+        if (a < b) pool.emplace_back(fn, a, b);
+    }
+    fn(0, std::min(items, per));
+    for (auto& th : pool) th.join();
+}
+
+}  // namespace
+
+Simd simd_path() { return static_cast<Simd>(path_slot().load()); }
+
+std::string simd_name(Simd s) {
+    switch (s) {
+        case Simd::Avx512: return "avx512";
+        case Simd::Avx2: return "avx2";
+        default: return "baseline";
+    }
+}
+
+Simd set_simd_path(Simd s) {
+    const Simd use = std::min(s, best_supported());
+    path_slot().store(static_cast<int>(use));
+    return use;
+}
+
+void modal_pass(const Model& m, PassBody* bodies, int count, int threads, const ParallelFor* pf) {
+    if (count <= 0) return;
+    threads = std::max(1, threads);
+    for (const auto& R : m.regions) {
+        const int k = R.modes(), s = R.basis_stride, n = R.local_nodes();
+        if (k == 0 || n == 0) {  // a fully anchored block: no motion, no projection
+            for (int b = 0; b < count; ++b)
+                if (bodies[b].displacement)
+                    std::fill_n(bodies[b].displacement + 3 * static_cast<size_t>(R.copy_offset), 3 * static_cast<size_t>(n), 0.0f);
+            continue;
+        }
+        std::vector<float> qf(static_cast<size_t>(count) * s, 0.0f);
+        for (int b = 0; b < count; ++b)
+            for (int j = 0; j < k; ++j) qf[static_cast<size_t>(b) * s + j] = static_cast<float>(bodies[b].q[R.offset + j]);
+        const int chunks = (n + kChunk - 1) / kChunk;
+        // Parallel work only when it pays for starting threads (~1e5 multiply-adds per thread start).
+        const double work = static_cast<double>(count) * n * s * 9.0;
+        const int T = (work < 4e5) ? 1 : threads;
+        auto add_chunk = [&](const float* acc, int b) {  // proj += (double) acc, in chunk order
+            if (!bodies[b].field || !bodies[b].projection) return;
+            double* p = bodies[b].projection + R.offset;
+            for (int j = 0; j < k; ++j) p[j] += static_cast<double>(acc[j]);
+        };
+        if (count >= T) {
+            // Bodies split over the workers; each streams the basis once for its bodies.
+            parallel(count, T, pf, [&](int b0, int b1) {
+                std::vector<float> acc(static_cast<size_t>(count) * s);
+                for (int c = 0; c < chunks; ++c) {
+                    std::fill(acc.begin() + static_cast<ptrdiff_t>(b0) * s, acc.begin() + static_cast<ptrdiff_t>(b1) * s, 0.0f);
+                    run_chunk({&m, &R, bodies, qf.data(), acc.data(), b0, b1, c * kChunk, std::min(n, (c + 1) * kChunk)});
+                    for (int b = b0; b < b1; ++b) add_chunk(acc.data() + static_cast<size_t>(b) * s, b);
+                }
+            });
+        } else {
+            // Few bodies: node chunks split over the workers, partial sums kept per chunk.
+            std::vector<float> part(static_cast<size_t>(chunks) * count * s, 0.0f);
+            parallel(chunks, T, pf, [&](int c0, int c1) {
+                for (int c = c0; c < c1; ++c)
+                    run_chunk({&m, &R, bodies, qf.data(), part.data() + static_cast<size_t>(c) * count * s, 0, count,
+                               c * kChunk, std::min(n, (c + 1) * kChunk)});
+            });
+            for (int c = 0; c < chunks; ++c)
+                for (int b = 0; b < count; ++b) add_chunk(part.data() + (static_cast<size_t>(c) * count + b) * s, b);
+        }
+    }
+}
+
+}  // namespace hm::cpu
