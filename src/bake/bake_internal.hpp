@@ -64,7 +64,9 @@ Result<ElasticModes> enrich_modes(const Eigen::SparseMatrix<double>& K, const Ei
 std::vector<int32_t> spread_subset(const std::vector<Eigen::Vector3d>& points, const std::vector<int32_t>& candidates,
                                    int cap);
 
-/// Embeds points into the tet mesh: containing tet, else the nearest one.
+/// Embeds points into the tet mesh: containing tet (distance 0), else a nearest one and the
+/// exact distance to it [m]; `bary` are the point's barycentric coordinates in that tet
+/// (extrapolated outside). Any containing tet for a point on a shared face or edge.
 struct Embedded {
     int32_t tet = 0;
     std::array<double, 4> bary{};
