@@ -1,9 +1,12 @@
-// `hybridmodal bench [--mesh PATH --modes K]... [--frames N] [--json OUT] [--backend cpu|vulkan|all] [--data DIR]`:
+// `hybridmodal bench [--mesh PATH --modes K]... [--frames N] [--json OUT] [--backend cpu|vulkan|all] [--data DIR]
+//                   [--threads T] [--instances N]`:
 // the paper's runtime table. Per model: one deformable region (E 1e6, nu 0.45,
 // rho 1000) anchored on the lowest 5% of the longest bbox axis, gravity,
-// dt 1/60; bake once, then time frames: World::step (reduced solve +
-// constraints) + World::render_vertices (render mesh with normals, through the
-// world's backend: CPU, and Vulkan when built and a device exists).
+// dt 1/60; bake once, then time frames of N bodies of the model in one world:
+// World::step (reduced solve + constraints, all bodies) + their render meshes with
+// normals (World::render_vertices for one body, World::reconstruct_model_batch for
+// several), through the world's backend: CPU, and Vulkan when built and a device exists.
+// fps = timed frames / wall time of the timed loop; median and p99 frame times beside it.
 //
 // Also registers the other subcommands of this work (trade_commands.hpp).
 #include <algorithm>
@@ -15,6 +18,7 @@
 #include <iostream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <random>
 #include <sstream>
 
 #include "cli/commands.hpp"
@@ -35,7 +39,7 @@ struct BenchArgs {
     std::vector<std::string> meshes;
     std::vector<int> modes;
     std::string data = "data/meshes", json, backend = "all", surface = "tet";
-    int frames = 300, warmup = 20, threads = 1;
+    int frames = 300, warmup = 20, threads = 1, instances = 1;
     bool validation = false;
 };
 
@@ -53,7 +57,8 @@ struct Timing {
     bool ok = false;
     std::string why;
     std::string device;
-    double step_ms = 0, recon_ms = 0, frame_ms = 0, fps = 0;
+    double step_ms = 0, recon_ms = 0, frame_ms = 0, p99_ms = 0, fps = 0;
+    double reused = 0;  ///< fraction of body steps that took the projection from the render pass
 };
 
 struct BenchRow {
@@ -72,31 +77,52 @@ Timing time_frames(const ModelPtr& model, std::unique_ptr<ReconstructionBackend>
     World world(wd);
     t.device = backend->name();
     world.set_backend(std::move(backend));
-    auto body = world.create_body(model, BodyDesc{});
-    if (!body) {
-        t.why = body.message();
-        return t;
+    std::vector<BodyId> bodies;
+    std::mt19937_64 rng(1234);  // fixed: every run times the same states
+    std::normal_distribution<double> nd(0, 1);
+    for (int i = 0; i < a.instances; ++i) {
+        auto body = world.create_body(model, BodyDesc{});
+        if (!body) {
+            t.why = body.message();
+            return t;
+        }
+        if (a.instances > 1) {  // different states per instance (a small random deflection)
+            Eigen::VectorXd q(model->total_modes), v = Eigen::VectorXd::Zero(model->total_modes);
+            for (int j = 0; j < q.size(); ++j) q[j] = 1e-3 * nd(rng) / std::sqrt(1.0 + j);
+            if (auto st = world.set_state(*body, q, v); !st) {
+                t.why = st.message();
+                return t;
+            }
+        }
+        bodies.push_back(*body);
     }
     const double dt = 1.0 / 60.0;
     HostVertices hv;
     std::vector<double> step, recon, frame;
+    int reused = 0;
+    Clock::time_point loop0 = Clock::now();
     for (int f = 0; f < a.warmup + a.frames; ++f) {
+        if (f == a.warmup) loop0 = Clock::now();
         const auto c0 = Clock::now();
         if (auto st = world.step(dt); !st) {
             t.why = "step: " + st.message();
             return t;
         }
         const auto c1 = Clock::now();
-        if (auto st = world.render_vertices(*body, hv); !st) {
-            t.why = "render_vertices: " + st.message();
+        const Status st = bodies.size() == 1 ? world.render_vertices(bodies[0], hv)
+                                             : world.reconstruct_model_batch(model, ReconstructTarget::Render, &hv);
+        if (!st) {
+            t.why = "render: " + st.message();
             return t;
         }
         const double s = std::chrono::duration<double, std::milli>(c1 - c0).count(), r = ms_since(c1);
         if (f < a.warmup) continue;
+        for (auto id : bodies) reused += world.stats(id)->projection_reused ? 1 : 0;
         step.push_back(s);
         recon.push_back(r);
         frame.push_back(s + r);
     }
+    const double wall_ms = ms_since(loop0);
     for (float p : hv.positions)
         if (!std::isfinite(p)) {
             t.why = "non-finite vertices";
@@ -106,7 +132,11 @@ Timing time_frames(const ModelPtr& model, std::unique_ptr<ReconstructionBackend>
     t.step_ms = median(step);
     t.recon_ms = median(recon);
     t.frame_ms = median(frame);
-    t.fps = t.frame_ms > 0 ? 1000.0 / t.frame_ms : 0;
+    std::vector<double> sorted = frame;
+    std::sort(sorted.begin(), sorted.end());
+    t.p99_ms = sorted[std::min(sorted.size() - 1, static_cast<size_t>(0.99 * static_cast<double>(sorted.size())))];
+    t.fps = wall_ms > 0 ? 1000.0 * a.frames / wall_ms : 0;
+    t.reused = static_cast<double>(reused) / (static_cast<double>(a.frames) * a.instances);
     return t;
 }
 
@@ -140,6 +170,10 @@ int run_bench(const BenchArgs& a) {
     if (a.frames <= 0 || a.warmup < 0) {
         std::cerr << "hybridmodal bench: --frames must be positive\n";
         return 1;
+    }
+    if (a.instances < 1 || a.instances > 100000 || a.threads < 1 || a.threads > 1024) {
+        std::cerr << "hybridmodal bench: --instances must be in [1, 100000] and --threads in [1, 1024]\n";
+        return 2;
     }
     const bool want_cpu = a.backend == "cpu" || a.backend == "all";
     const bool want_vk = a.backend == "vulkan" || a.backend == "all";
@@ -229,7 +263,7 @@ int run_bench(const BenchArgs& a) {
         row.modes = shared->total_modes;
         if (want_cpu) {
             std::cerr << "[bench] " << row.name << ": cpu ...\n";
-            row.cpu = time_frames(shared, make_cpu_backend(1), a);
+            row.cpu = time_frames(shared, make_cpu_backend(a.threads), a);
         }
 #ifdef HM_HAS_VULKAN
         if (want_vk && vk_unavailable.empty()) {
@@ -253,8 +287,10 @@ int run_bench(const BenchArgs& a) {
     // ---- table ----
     std::cout << "# bench: frame = World::step (reduced solve + constraints) + World::render_vertices (render mesh "
                  "with normals, read back to the host); dt 1/60 s, gravity, E 1e6 nu 0.45 rho 1000, anchored on the lowest "
-                 "5% of the longest axis; median over "
-              << a.frames << " frames after " << a.warmup << " warm-up; world threads " << a.threads << "\n";
+                 "5% of the longest axis; FPS = "
+              << a.frames << " timed frames / their wall time, after " << a.warmup << " warm-up; world threads " << a.threads
+              << "; " << a.instances << " bod" << (a.instances == 1 ? "y" : "ies") << " of the model per frame; CPU vector path "
+              << cpu_vector_path() << "\n";
     std::string vkdev;
     for (const auto& r : rows)
         if (r.vk.ok) vkdev = r.vk.device;
@@ -285,6 +321,8 @@ int run_bench(const BenchArgs& a) {
         j["warmup"] = a.warmup;
         j["dt"] = 1.0 / 60.0;
         j["threads"] = a.threads;
+        j["instances"] = a.instances;
+        j["cpu_simd"] = cpu_vector_path();
         if (!vk_unavailable.empty()) j["vulkan_unavailable"] = vk_unavailable;
         j["rows"] = nlohmann::json::array();
         for (const auto& r : rows) {
@@ -296,7 +334,9 @@ int run_bench(const BenchArgs& a) {
             x["nodes"] = r.nodes;
             x["render_vertices"] = r.render_vertices;
             x["modes"] = r.modes;
+            x["instances"] = a.instances;
             x["bake_seconds"] = r.bake_s;
+            if (r.cpu.ok) x["cpu_body_frames_per_s"] = r.cpu.fps * a.instances;
             auto tj = [](const Timing& t) {
                 nlohmann::json o;
                 o["ok"] = t.ok;
@@ -304,6 +344,9 @@ int run_bench(const BenchArgs& a) {
                 o["device"] = t.device;
                 o["fps"] = t.fps;
                 o["frame_ms"] = t.frame_ms;
+                o["median_ms"] = t.frame_ms;
+                o["p99_ms"] = t.p99_ms;
+                o["projection_reused"] = t.reused;
                 o["step_ms"] = t.step_ms;
                 o["reconstruct_ms"] = t.recon_ms;
                 return o;
@@ -343,7 +386,8 @@ void add_bench(CLI::App& app, int& rc) {
     c->add_option("--backend", a->backend, "cpu | vulkan | all (default all)");
     c->add_option("--data", a->data, "folder of the default meshes (default data/meshes, relative to the current directory)");
     c->add_option("--surface", a->surface, "render mesh: tet (tet-mesh boundary, default) | hires (X_hires.obj when present)");
-    c->add_option("--threads", a->threads, "world threads (default 1)");
+    c->add_option("--threads", a->threads, "world and CPU backend threads (default 1)");
+    c->add_option("--instances", a->instances, "bodies of each model in one world, all stepped and rendered per frame (default 1)");
     c->add_flag("--validation", a->validation, "Vulkan validation layers on");
     c->callback([a, &rc] { rc = run_bench(*a); });
     add_tradeoff(app, rc);
