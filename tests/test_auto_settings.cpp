@@ -200,7 +200,7 @@ TEST_CASE("cli: bench, tradeoff (+ --replot), autobake and atlas run and write w
         CHECK(j["budget"]["met"].get<bool>());
         CHECK(j["measured"]["rms_mean"].get<double>() <= 0.02);
         CHECK(m->regions[0].modes() == j["choice"]["modes"].get<int>());
-        CHECK(run_tool("autobake " + scene + " --error-budget 0.01 --frame-budget-ms 1 -o " + model).status != 0);
+        CHECK(run_tool("autobake " + scene + " --error-budget 0.01 --frame-budget-ms 1 -o " + model).status == 2);
         CHECK(run_tool("autobake " + scene + " -o " + model).status == 2);
     }
     {
@@ -211,6 +211,54 @@ TEST_CASE("cli: bench, tradeoff (+ --replot), autobake and atlas run and write w
         const std::string text((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
         CHECK(text.find("| base |") != std::string::npos);
         CHECK(text.find("| ok |") != std::string::npos);
+    }
+}
+
+TEST_CASE("cli: a budget that is not met exits 3 from bake and from autobake, with the model written; usage errors exit 2") {
+    // Exit status (src/cli/commands.hpp, README): 0 done, 1 error, 2 usage, 3 ran but the budget was not met.
+    const std::string scene = hmtest::path_in(HM_SCENE_DIR, "bar_cantilever.json");
+    const std::string quick = " --frames 5 --reps 1 --quiet -o ";
+    {  // unreachable error budget: the closest setting is baked and reported, exit 3
+        const std::string model = tmp_path("hm_missed_auto.hmodel"), rep = tmp_path("hm_missed_auto.json");
+        std::filesystem::remove(model);
+        std::filesystem::remove(rep);
+        const auto r = run_tool("autobake " + scene + " --error-budget 1e-12" + quick + model + " --report " + rep);
+        CHECK_MESSAGE(r.status == 3, r.out);
+        CHECK(r.out.find("autobake: warning: the budget was not met") != std::string::npos);
+        CHECK(load_model(model).is_ok());
+        std::ifstream f(rep);
+        REQUIRE(f);
+        const auto j = nlohmann::json::parse(f);
+        CHECK_FALSE(j["budget"]["met"].get<bool>());
+    }
+    {
+        const std::string model = tmp_path("hm_missed_bake.hmodel");
+        std::filesystem::remove(model);
+        const auto r = run_tool("bake " + scene + " --error-budget 1e-12" + quick + model);
+        CHECK_MESSAGE(r.status == 3, r.out);
+        CHECK(r.out.find("bake: warning: the budget was not met") != std::string::npos);
+        CHECK(load_model(model).is_ok());
+        // an impossible frame budget: the same rule
+        const auto t = run_tool("bake " + scene + " --frame-budget-ms 1e-9" + quick + model);
+        CHECK_MESSAGE(t.status == 3, t.out);
+        const auto a = run_tool("autobake " + scene + " --frame-budget-ms 1e-9" + quick + model);
+        CHECK_MESSAGE(a.status == 3, a.out);
+        // a budget that is met: 0 (autobake's met case: the test above)
+        const auto ok = run_tool("bake " + scene + " --error-budget 0.5" + quick + model);
+        CHECK_MESSAGE(ok.status == 0, ok.out);
+        CHECK(ok.out.find("not met") == std::string::npos);
+    }
+    {  // usage errors: 2 from both
+        const std::string model = tmp_path("hm_usage.hmodel");
+        const std::string node = hmtest::path_in(HM_MESH_DATA, "bar1.node");
+        CHECK(run_tool("bake " + scene + " --error-budget 0.01 --frame-budget-ms 1 -o " + model).status == 2);
+        CHECK(run_tool("bake " + node + " --error-budget 0.01 -o " + model).status == 2);
+        CHECK(run_tool("bake " + scene + " --error-budget 0.01 --frames 0 -o " + model).status == 2);
+        CHECK(run_tool("autobake " + scene + " --error-budget 0.01 --reps 0 -o " + model).status == 2);
+        CHECK(run_tool("autobake " + scene + " --error-budget 0.01 --frame-budget-ms 1 -o " + model).status == 2);
+        // an error is 1: a scene that does not exist
+        CHECK(run_tool("autobake /nonexistent/s.json --error-budget 0.01 -o " + model).status == 1);
+        CHECK(run_tool("bake /nonexistent/s.json --error-budget 0.01 -o " + model).status == 1);
     }
 }
 

@@ -3,11 +3,13 @@
 // (auto_settings.hpp) and bakes the model with them. Prints a JSON report
 // (also to --report): the choice, what was measured, which modes the time
 // step cannot resolve, and the runtime settings a model file does not hold
-// (render path).
+// (render path). Exit status 3 (commands.hpp) when the budget was not met:
+// the model and the report are written all the same.
 #include <fstream>
 #include <iostream>
 
 #include "cli/auto_settings.hpp"
+#include "cli/commands.hpp"
 #include "cli/trade_commands.hpp"
 
 namespace hm::cli {
@@ -23,7 +25,11 @@ struct AutoArgs {
 int run_autobake(const AutoArgs& a) {
     if ((a.error_budget > 0) == (a.frame_budget > 0)) {
         std::cerr << "hybridmodal autobake: give exactly one of --error-budget E (> 0) or --frame-budget-ms T (> 0)\n";
-        return 2;
+        return kExitUsage;
+    }
+    if (a.frames < 1 || a.reps < 1) {
+        std::cerr << "hybridmodal autobake: --frames and --reps must be >= 1\n";
+        return kExitUsage;
     }
     auto cs = SceneCase::load(a.scene);
     if (!cs) {
@@ -60,8 +66,12 @@ int run_autobake(const AutoArgs& a) {
         }
         f << text << "\n";
     }
-    if (!ch->budget_met) std::cerr << "hybridmodal autobake: warning: the budget was not met (see notes)\n";
-    return 0;
+    if (!ch->budget_met) {
+        std::cerr << "hybridmodal autobake: warning: the budget was not met (see notes); " << a.output
+                  << " holds the closest setting\n";
+        return kExitGoalMissed;
+    }
+    return kExitOk;
 }
 
 }  // namespace

@@ -20,6 +20,7 @@ struct BakeArgs {
     bool lumped = false, quiet = false;
     int max_constrained = -1;
     double error_budget = -1, frame_budget_ms = -1;
+    int frames = 100, reps = 3;  ///< with a budget: frames measured, timing repetitions (as autobake)
 };
 
 // --error-budget / --frame-budget-ms: measure against the full-space reference and
@@ -31,6 +32,8 @@ int run_budget_bake(const BakeArgs& a) {
         return 1;
     }
     AutoOptions opt;
+    opt.frames = a.frames;
+    opt.timing_reps = a.reps;
     if (!a.quiet) opt.log = [](const std::string& s) { std::cerr << "[bake budget] " << s << "\n"; };
     auto ch = choose_settings(*c, AutoBudget{a.error_budget, a.frame_budget_ms}, opt);
     if (!ch) {
@@ -42,7 +45,12 @@ int run_budget_bake(const BakeArgs& a) {
         return 1;
     }
     std::cout << to_json(*ch).dump(2) << "\n";
-    return ch->budget_met ? 0 : 1;
+    if (!ch->budget_met) {
+        std::cerr << "hybridmodal bake: warning: the budget was not met (see notes); " << a.output
+                  << " holds the closest setting\n";
+        return kExitGoalMissed;
+    }
+    return kExitOk;
 }
 
 int run_bake(const BakeArgs& a) {
@@ -50,11 +58,15 @@ int run_bake(const BakeArgs& a) {
     if (a.error_budget > 0 || a.frame_budget_ms > 0) {
         if (ext != ".json") {
             std::cerr << "hybridmodal bake: --error-budget / --frame-budget-ms need a scene file (.json)\n";
-            return 1;
+            return kExitUsage;
         }
         if (a.error_budget > 0 && a.frame_budget_ms > 0) {
             std::cerr << "hybridmodal bake: give either --error-budget or --frame-budget-ms, not both\n";
-            return 1;
+            return kExitUsage;
+        }
+        if (a.frames < 1 || a.reps < 1) {
+            std::cerr << "hybridmodal bake: --frames and --reps must be >= 1\n";
+            return kExitUsage;
         }
         return run_budget_bake(a);
     }
@@ -213,6 +225,8 @@ void add_bake(CLI::App& app, int& rc) {
     c->add_option("--error-budget", a->error_budget,
                   "pick the fewest modes whose RMS error vs the full-space reference is below this fraction of the bbox diagonal");
     c->add_option("--frame-budget-ms", a->frame_budget_ms, "pick the most accurate setting whose frame time fits [ms]");
+    c->add_option("--frames", a->frames, "with a budget: frames of the scene to measure (default 100)");
+    c->add_option("--reps", a->reps, "with a budget: timing repetitions (default 3)");
     c->add_flag("-q,--quiet", a->quiet, "no progress output");
     c->callback([a, &rc] { rc = run_bake(*a); });
 }

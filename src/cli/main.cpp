@@ -1,5 +1,6 @@
 // hybridmodal — command-line tool: bake, info, simulate, ...
-// Errors go to stderr with exit status 1 (2 for usage errors); never a signal.
+// Errors go to stderr with exit status 1 (2 for usage errors, 3 for a budget that was not
+// met: commands.hpp); never a signal.
 #include <exception>
 #include <iostream>
 
