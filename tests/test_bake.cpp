@@ -3,6 +3,8 @@
 #include <doctest/doctest.h>
 
 #include <Eigen/Dense>
+#include <filesystem>
+#include <fstream>
 
 #include "hybridmodal/fem.hpp"
 #include "test_util.hpp"
@@ -237,4 +239,42 @@ TEST_CASE("shipped bar1 bakes from TetGen files") {
     CHECK(model->rest_positions.size() == 152);
     CHECK(model->render.triangles.size() == 292);
     CHECK(model->regions[0].eigenvalues[6] > 0);
+}
+
+TEST_CASE("bake_scene: an STL render surface is welded, unless the scene says \"surface_weld\": false") {
+    // A box inside bar1 (x in [-0.5, 0.5], y and z in [-0.1, 0.1]) as an ASCII STL: 12 triangles, 8 corners.
+    const std::filesystem::path dir = hmtest::unique_temp_dir("hm_bake_weld_");
+    const double c[8][3] = {{-0.4, -0.08, -0.08}, {0.4, -0.08, -0.08}, {-0.4, 0.08, -0.08}, {0.4, 0.08, -0.08},
+                            {-0.4, -0.08, 0.08},  {0.4, -0.08, 0.08},  {-0.4, 0.08, 0.08},  {0.4, 0.08, 0.08}};
+    const int f[12][3] = {{0, 2, 3}, {0, 3, 1}, {4, 5, 7}, {4, 7, 6}, {0, 1, 5}, {0, 5, 4},
+                          {2, 6, 7}, {2, 7, 3}, {0, 4, 6}, {0, 6, 2}, {1, 3, 7}, {1, 7, 5}};
+    {
+        std::ofstream stl(dir / "box.stl");
+        stl << "solid box\n";
+        for (const auto& t : f) {
+            stl << "facet normal 0 0 0\nouter loop\n";
+            for (int k = 0; k < 3; ++k) stl << "vertex " << c[t[k]][0] << " " << c[t[k]][1] << " " << c[t[k]][2] << "\n";
+            stl << "endloop\nendfacet\n";
+        }
+        stl << "endsolid box\n";
+    }
+    auto render_vertices = [&](const std::string& weld_key) {
+        const auto path = (dir / "s.json").string();
+        std::ofstream(path) << "{\"mesh\": \"" << hmtest::path_in(HM_MESH_DATA, "bar1.node")
+                            << "\", \"surface\": \"box.stl\"" << weld_key
+                            << ", \"materials\": {\"m\": {\"E\": 1e6, \"nu\": 0.4, \"rho\": 1000}},"
+                               " \"regions\": [{\"name\": \"bar\", \"kind\": \"deformable\", \"material\": \"m\", \"modes\": 8}]}";
+        auto scene = load_scene(path);
+        REQUIRE_MESSAGE(scene.is_ok(), scene.message());
+        auto model = bake_scene(*scene);
+        REQUIRE_MESSAGE(model.is_ok(), model.message());
+        CHECK(model->render.triangles.size() == 12);
+        return model->render.rest.size();
+    };
+    const auto by_default = render_vertices(""), welded = render_vertices(", \"surface_weld\": true"),
+               kept = render_vertices(", \"surface_weld\": false");
+    CHECK(by_default == 8);
+    CHECK(welded == 8);
+    CHECK(kept == 36);  // 3 per triangle, as the file lists them
+    std::filesystem::remove_all(dir);
 }

@@ -550,6 +550,147 @@ TEST_CASE("read_surface: OBJ corner forms, negative indices, polygons; OFF; STL 
     CHECK(stl->vertices.size() >= 4);
 }
 
+// ---- welding of surfaces read through assimp (SurfaceReadOptions::weld, docs/SCENE.md) -----
+
+namespace {
+
+// A unit cube: 8 corners, 12 outward triangles. Every STL facet carries its true normal, so a
+// weld that also compares normals (assimp's JoinIdenticalVertices) leaves 24 vertices, not 8.
+const std::array<Eigen::Vector3d, 8> kCubeV = {
+    Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0, 1, 0), Eigen::Vector3d(1, 1, 0),
+    Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(1, 0, 1), Eigen::Vector3d(0, 1, 1), Eigen::Vector3d(1, 1, 1)};
+const std::array<std::array<int, 3>, 12> kCubeF = {{{0, 2, 3}, {0, 3, 1}, {4, 5, 7}, {4, 7, 6}, {0, 1, 5}, {0, 5, 4},
+                                                   {2, 6, 7}, {2, 7, 3}, {0, 4, 6}, {0, 6, 2}, {1, 3, 7}, {1, 7, 5}}};
+
+Eigen::Vector3d cube_normal(const std::array<int, 3>& t) {
+    return (kCubeV[t[1]] - kCubeV[t[0]]).cross(kCubeV[t[2]] - kCubeV[t[0]]).normalized();
+}
+
+// The corner as the file writes it: the first corner of triangle 5 (corner 0 at the origin)
+// is written as -0 0 -0, the same position as 0 0 0.
+std::string ascii_coord(int tri, int corner, double x) {
+    if (tri == 5 && corner == 0 && x == 0) return "-0";
+    char b[32];
+    std::snprintf(b, sizeof b, "%.17g", x);
+    return b;
+}
+
+std::string cube_stl_ascii() {
+    std::string s = "solid cube\n";
+    for (int t = 0; t < 12; ++t) {
+        const Eigen::Vector3d n = cube_normal(kCubeF[t]);
+        s += "  facet normal " + std::to_string(n.x()) + " " + std::to_string(n.y()) + " " + std::to_string(n.z()) +
+             "\n    outer loop\n";
+        for (int c = 0; c < 3; ++c) {
+            const Eigen::Vector3d& p = kCubeV[kCubeF[t][c]];
+            s += "      vertex " + ascii_coord(t, c, p.x()) + " " + ascii_coord(t, c, p.y()) + " " +
+                 ascii_coord(t, c, p.z()) + "\n";
+        }
+        s += "    endloop\n  endfacet\n";
+    }
+    return s + "endsolid cube\n";
+}
+
+std::string cube_stl_binary() {
+    std::string s(80, '\0');
+    s.replace(0, 11, "binary cube");  // must not start with "solid"
+    auto put = [&s](const void* p, std::size_t n) { s.append(static_cast<const char*>(p), n); };
+    const uint32_t count = 12;
+    put(&count, 4);
+    for (int t = 0; t < 12; ++t) {
+        const Eigen::Vector3f n = cube_normal(kCubeF[t]).cast<float>();
+        put(n.data(), 12);
+        for (int c = 0; c < 3; ++c) {
+            Eigen::Vector3f p = kCubeV[kCubeF[t][c]].cast<float>();
+            if (t == 5 && c == 0) p = Eigen::Vector3f(-0.0f, 0.0f, -0.0f);
+            put(p.data(), 12);
+        }
+        const uint16_t attr = 0;
+        put(&attr, 2);
+    }
+    return s;
+}
+
+/// Every triangle's corners are at the file's positions, corner by corner.
+void check_cube_positions(const SurfaceMesh& m) {
+    REQUIRE(m.triangles.size() == 12);
+    for (std::size_t t = 0; t < 12; ++t)
+        for (int c = 0; c < 3; ++c) {
+            const int32_t v = m.triangles[t][c];
+            REQUIRE(v >= 0);
+            REQUIRE(static_cast<std::size_t>(v) < m.vertices.size());
+            INFO("triangle ", t, " corner ", c);
+            CHECK(m.vertices[v] == kCubeV[kCubeF[t][c]]);  // -0 == 0
+        }
+}
+
+}  // namespace
+
+TEST_CASE("read_surface: STL (ASCII and binary) is welded to its unique positions; weld = false keeps 3 per triangle") {
+    TempDir d;
+    for (const bool binary : {false, true}) {
+        const std::string kind = binary ? "binary STL" : "ASCII STL";
+        INFO(kind);
+        const std::string path = d.write(binary ? "cube_b.stl" : "cube_a.stl", binary ? cube_stl_binary() : cube_stl_ascii());
+        const auto w = hm::read_surface(path);
+        REQUIRE_MESSAGE(w.is_ok(), w.message());
+        CHECK(w->vertices.size() == 8);  // the unique positions
+        check_cube_positions(*w);
+        CHECK(closed_and_oriented(w->triangles));  // welded: the edges are shared
+        CHECK(enclosed_volume(w->vertices, w->triangles) == doctest::Approx(1.0));
+        // first-occurrence order: the corners as the triangles first reach them
+        const std::vector<Eigen::Vector3d> expect_order = {kCubeV[0], kCubeV[2], kCubeV[3], kCubeV[1],
+                                                           kCubeV[4], kCubeV[5], kCubeV[7], kCubeV[6]};
+        CHECK(w->vertices == expect_order);
+        // the same file read twice: the same result
+        const auto again = hm::read_surface(path);
+        REQUIRE(again.is_ok());
+        CHECK(again->vertices == w->vertices);
+        CHECK(again->triangles == w->triangles);
+
+        const auto k = hm::read_surface(path, hm::SurfaceReadOptions{false});
+        REQUIRE_MESSAGE(k.is_ok(), k.message());
+        REQUIRE(k->vertices.size() == 36);  // 3 per triangle, in file order
+        check_cube_positions(*k);
+        for (int32_t t = 0; t < 12; ++t) CHECK(k->triangles[t] == std::array<int32_t, 3>{3 * t, 3 * t + 1, 3 * t + 2});
+        CHECK_FALSE(closed_and_oriented(k->triangles));  // unwelded: no edge is shared
+        CHECK(enclosed_volume(k->vertices, k->triangles) == doctest::Approx(1.0));
+    }
+}
+
+TEST_CASE("read_surface: PLY through assimp is welded too; OBJ and OFF keep a position the file lists twice") {
+    TempDir d;
+    // A tetrahedron whose 4th corner is listed twice (vertices 3 and 4 at one position).
+    const std::string ply = "ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nproperty float y\n"
+                            "property float z\nelement face 4\nproperty list uchar int vertex_indices\nend_header\n"
+                            "0 0 0\n1 0 0\n0 1 0\n0 0 1\n0 0 1\n3 0 2 1\n3 0 1 3\n3 0 4 2\n3 1 2 4\n";
+    const auto w = hm::read_surface(d.write("t.ply", ply));
+    REQUIRE_MESSAGE(w.is_ok(), w.message());
+    CHECK(w->vertices.size() == 4);
+    CHECK(closed_and_oriented(w->triangles));
+    CHECK(enclosed_volume(w->vertices, w->triangles) == doctest::Approx(1.0 / 6));
+    const auto k = hm::read_surface(d.path("t.ply"), hm::SurfaceReadOptions{false});
+    REQUIRE_MESSAGE(k.is_ok(), k.message());
+    CHECK(k->vertices.size() == 5);
+    CHECK_FALSE(closed_and_oriented(k->triangles));
+
+    // OBJ and OFF are indexed and read as written, weld or not (the render vertices are the
+    // file's `v` lines: a split on purpose, e.g. at a UV seam, stays split).
+    const std::string obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nv 0 0 1\nvt 0 0\nvt 1 1\n"
+                            "f 1/1 3/1 2/1\nf 1/1 2/1 4/1\nf 1/2 5/2 3/2\nf 2/2 3/2 5/2\n";
+    const std::string off = "OFF\n5 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n0 0 1\n3 0 2 1\n3 0 1 3\n3 0 4 2\n3 1 2 4\n";
+    for (const auto& file : {std::pair<std::string, std::string>{"t.obj", obj}, {"t.off", off}}) {
+        const std::string name = file.first;
+        INFO(name);
+        for (const bool weld : {true, false}) {
+            const auto r = hm::read_surface(d.write(name, file.second), hm::SurfaceReadOptions{weld});
+            REQUIRE_MESSAGE(r.is_ok(), r.message());
+            CHECK(r->vertices.size() == 5);
+            CHECK(r->triangles == std::vector<std::array<int32_t, 3>>{{0, 2, 1}, {0, 1, 3}, {0, 4, 2}, {1, 2, 4}});
+        }
+    }
+}
+
 TEST_CASE("read_surface: errors") {
     TempDir d;
     check_error(hm::read_surface(d.path("missing.obj")), "missing.obj: cannot open");

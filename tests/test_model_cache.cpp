@@ -35,6 +35,9 @@ TEST_CASE("model cache: baked on first use, then loaded; any bake input change m
     auto sim_only = *scene;
     sim_only.simulation.dt *= 2;  // not a bake input: same entry
     CHECK(*hm::cli::bake_cache_key(sim_only) == *k0);
+    auto unwelded = *scene;
+    unwelded.surface_weld = false;  // a bake input (the render vertices of an STL surface)
+    CHECK(*hm::cli::bake_cache_key(unwelded) != *k0);
 
     // Corrupt the entry: it is rebaked, never trusted.
     int entries = 0;

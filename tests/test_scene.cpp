@@ -22,6 +22,7 @@ namespace {
 const char* const kFullScene = R"({
   "mesh": "meshes/bar.msh",
   "surface": "/abs/bar.obj",
+  "surface_weld": false,
   "materials": {"rubber": {"E": 2e6, "nu": 0.45, "rho": 1100}, "bone": {"rho": 2000}},
   "mass": "lumped",
   "regions": [
@@ -150,6 +151,7 @@ TEST_CASE("scene: a full scene round-trips every field") {
     CHECK(s.path.empty());
     CHECK(s.mesh == "/base/dir/meshes/bar.msh");
     CHECK(s.surface == "/abs/bar.obj");
+    CHECK_FALSE(s.surface_weld);
     REQUIRE(s.materials.size() == 2);
     CHECK(s.materials.at("rubber").E == 2e6);
     CHECK(s.materials.at("rubber").nu == 0.45);
@@ -221,6 +223,7 @@ TEST_CASE("scene: defaults") {
     const SceneDesc& s = *r;
     CHECK(s.mesh == "/base/dir/bar.node");
     CHECK(s.surface.empty());
+    CHECK(s.surface_weld);  // default: weld
     CHECK(!s.lumped_mass);
     REQUIRE(s.regions.size() == 1);
     CHECK(s.regions[0].modes == 20);
@@ -350,6 +353,7 @@ TEST_CASE("scene: wrong types name their JSON path") {
     expect_error(with(full(), "/simulation/gravity", json::array({0, -9.81})),
                  {"simulation.gravity: expected [x, y, z], got an array of 2"});
     expect_error(with(full(), "/simulation/gravity/1", "down"), {"simulation.gravity[1]: expected a number"});
+    expect_error(with(full(), "/surface_weld", 0), {"surface_weld: expected true or false, got number"});
     expect_error(with(full(), "/simulation/warping", "yes"),
                  {"simulation.warping: expected true or false, got string"});
     expect_error(with(full(), "/actions", json::object()), {"actions: expected an array"});

@@ -54,10 +54,23 @@ Result<TetMesh> read_tet_mesh(const std::string& path, MeshReport* report = null
 /// Disconnected pieces are not an error: they are counted and warned about.
 Status validate_tet_mesh(const TetMesh& mesh, MeshReport* report = nullptr);
 
-/// Reads a triangle surface through assimp (OBJ, PLY, STL, OFF, glTF, ...).
-/// Vertices are not merged or reordered (the file's vertex order is kept for
-/// OBJ/OFF), faces are triangulated.
-Result<SurfaceMesh> read_surface(const std::string& path);
+/// How read_surface treats the vertices of formats read through assimp.
+struct SurfaceReadOptions {
+    /// Merge vertices at identical positions (exact equality; -0.0 == 0.0), in
+    /// first-occurrence order, triangles remapped (none dropped). STL lists every
+    /// triangle's 3 corners on their own, so a closed STL surface of T triangles
+    /// arrives as 3T vertices, about 6x what it shares. Applies to every format read
+    /// through assimp (STL, PLY, glTF, ...); OBJ and OFF are indexed and read as the
+    /// file lists them, whatever this says. false: keep assimp's vertices as they come
+    /// (for STL: 3 per triangle, in file order). Scene key "surface_weld" (docs/SCENE.md).
+    bool weld = true;
+};
+
+/// Reads a triangle surface: OBJ and OFF by the library's own parsers (the file's
+/// vertex order and count are kept, nothing is merged), other formats (PLY, STL,
+/// glTF, ...) through assimp, welded unless options.weld is false. Faces are
+/// triangulated.
+Result<SurfaceMesh> read_surface(const std::string& path, const SurfaceReadOptions& options = {});
 
 /// Boundary triangles of a tet mesh (faces used by one tet), oriented outward.
 std::vector<std::array<int32_t, 3>> boundary_faces(const TetMesh& mesh);

@@ -129,6 +129,10 @@ struct SceneDesc {
     std::string path;          ///< the scene file (empty for in-memory scenes)
     std::string mesh;          ///< tet mesh path, resolved against the scene's folder
     std::string surface;       ///< optional render surface path (resolved), empty if none
+    /// "surface_weld": merge the render surface's vertices at identical positions when it
+    /// is read through assimp (STL, PLY, glTF, ...; SurfaceReadOptions::weld). Default on;
+    /// false keeps the vertices as the file gives them (STL: 3 per triangle). OBJ/OFF: no effect.
+    bool surface_weld = true;
     std::map<std::string, Material> materials;
     bool lumped_mass = false;  ///< "mass": "lumped" (default "consistent")
     std::vector<RegionDesc> regions;

@@ -462,7 +462,7 @@ Result<Model> bake_scene(const SceneDesc& scene, const BakeOptions& options) {
     if (!mesh) return mesh.status();
     std::optional<SurfaceMesh> surf;
     if (!scene.surface.empty()) {
-        auto s = read_surface(scene.surface);
+        auto s = read_surface(scene.surface, SurfaceReadOptions{scene.surface_weld});
         if (!s) return s.status();
         surf = std::move(s.value());
     }

@@ -61,6 +61,7 @@ Result<std::string> bake_cache_key(const SceneDesc& s) {
         if (auto st = add_file(f, s.mesh.substr(0, s.mesh.size() - 5) + ".ele"); !st) return st;
     }
     f.add(s.surface);
+    f.add(int64_t(s.surface_weld));
     if (!s.surface.empty())
         if (auto st = add_file(f, s.surface); !st) return st;
     for (const auto& [name, m] : s.materials) {

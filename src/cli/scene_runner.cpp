@@ -98,7 +98,7 @@ Result<SceneCase> SceneCase::load(const std::string& scene_path) {
     if (!mesh) return mesh.status();
     c.mesh = std::move(mesh.value());
     if (!c.scene.surface.empty()) {
-        auto s = read_surface(c.scene.surface);
+        auto s = read_surface(c.scene.surface, SurfaceReadOptions{c.scene.surface_weld});
         if (!s) return s.status();
         c.surface = std::move(s.value());
     }

@@ -2,8 +2,14 @@
 //
 // OBJ and OFF are read by the small parsers below: assimp's OBJ importer gives
 // every face corner its own vertex, but the render mesh must keep the file's
-// vertex order and count (X.obj vertices = the first tet-mesh nodes). Other
-// formats (PLY, STL, glTF, ...) go through assimp without vertex merging.
+// vertex order and count (X.obj vertices = the first tet-mesh nodes). Those two
+// are indexed formats and are never welded: a position the file lists twice (an
+// OBJ split on purpose) stays two vertices. Other formats (PLY, STL, glTF, ...) go
+// through assimp; STL has no index at all (every triangle its own 3 corners), so by
+// default (SurfaceReadOptions::weld) vertices at identical positions are merged
+// here, in first-occurrence order. assimp's aiProcess_JoinIdenticalVertices is not
+// used: it compares normals too, and the STL importer gives every corner its
+// face's normal, so it would merge nothing on a curved surface.
 // Polygons are fan-triangulated.
 #include <assimp/Importer.hpp>
 #include <assimp/postprocess.h>
@@ -12,9 +18,11 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <cstring>
 #include <exception>
 #include <filesystem>
 #include <limits>
+#include <unordered_map>
 #include <utility>
 
 #include "hybridmodal/mesh.hpp"
@@ -198,9 +206,42 @@ Result<SurfaceMesh> read_assimp(const std::string& path) {
     return mesh;
 }
 
+/// Merges vertices at identical positions (-0.0 and 0.0 alike), keeping the first
+/// occurrence's place; triangles are remapped, none is dropped.
+void weld_identical(SurfaceMesh& mesh) {
+    struct KeyHash {
+        std::size_t operator()(const std::array<double, 3>& k) const {
+            uint64_t h = 1469598103934665603ull;
+            for (double d : k) {
+                uint64_t b = 0;
+                std::memcpy(&b, &d, sizeof b);
+                h = (h ^ b) * 1099511628211ull;
+                h ^= h >> 29;
+            }
+            return static_cast<std::size_t>(h);
+        }
+    };
+    std::unordered_map<std::array<double, 3>, int32_t, KeyHash> index;
+    index.reserve(mesh.vertices.size());
+    std::vector<int32_t> remap(mesh.vertices.size());
+    std::vector<Eigen::Vector3d> kept;
+    kept.reserve(mesh.vertices.size());
+    for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
+        const Eigen::Vector3d& v = mesh.vertices[i];
+        const std::array<double, 3> key{v.x() + 0.0, v.y() + 0.0, v.z() + 0.0};
+        const auto [it, fresh] = index.emplace(key, static_cast<int32_t>(kept.size()));
+        if (fresh) kept.push_back(v);
+        remap[i] = it->second;
+    }
+    if (kept.size() == mesh.vertices.size()) return;
+    for (auto& t : mesh.triangles)
+        for (auto& c : t) c = remap[static_cast<std::size_t>(c)];
+    mesh.vertices = std::move(kept);
+}
+
 }  // namespace
 
-Result<SurfaceMesh> read_surface(const std::string& path) {
+Result<SurfaceMesh> read_surface(const std::string& path, const SurfaceReadOptions& options) {
     try {
         std::string ext = std::filesystem::path(path).extension().string();
         for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
@@ -215,6 +256,7 @@ Result<SurfaceMesh> read_surface(const std::string& path) {
                 return Status::error(detail::printable(path, 400) + ": cannot open (no such file)");
             }
             result = read_assimp(path);
+            if (result && options.weld) weld_identical(*result);
         }
         if (!result) return result;
         if (result->triangles.empty()) return Status::error(detail::printable(path, 400) + ": no triangles");

@@ -252,12 +252,13 @@ InitialState parse_initial(const Value& v) {
 
 SceneDesc parse_document(const json& doc, const std::string& base_dir) {
     const Obj o({&doc, ""},
-                {"mesh", "surface", "materials", "mass", "regions", "anchors", "interface", "simulation",
-                 "actions", "initial", "instances", "colliders"},
+                {"mesh", "surface", "surface_weld", "materials", "mass", "regions", "anchors", "interface",
+                 "simulation", "actions", "initial", "instances", "colliders"},
                 "a scene");
     SceneDesc s;
     s.mesh = resolve(nonempty_string(o.need("mesh")), base_dir);
     if (const auto surf = o.get("surface")) s.surface = resolve(nonempty_string(*surf), base_dir);
+    if (const auto weld = o.get("surface_weld")) s.surface_weld = boolean(*weld);
     const auto materials = parse_materials(o.need("materials"));
     for (const auto& [name, info] : materials) s.materials.emplace(name, info.m);
     if (const auto m = o.get("mass")) s.lumped_mass = choice(*m, {"consistent", "lumped"}) == 1;
