@@ -58,7 +58,7 @@ struct Timing {
     std::string why;
     std::string device;
     double step_ms = 0, recon_ms = 0, frame_ms = 0, p99_ms = 0, fps = 0;
-    double reused = 0;  ///< fraction of body steps that took the projection from the render pass
+    double reused = 0;  ///< fraction of the bodies whose last step took the projection from the render pass
 };
 
 struct BenchRow {
@@ -117,12 +117,12 @@ Timing time_frames(const ModelPtr& model, std::unique_ptr<ReconstructionBackend>
         }
         const double s = std::chrono::duration<double, std::milli>(c1 - c0).count(), r = ms_since(c1);
         if (f < a.warmup) continue;
-        for (auto id : bodies) reused += world.stats(id)->projection_reused ? 1 : 0;
         step.push_back(s);
         recon.push_back(r);
         frame.push_back(s + r);
     }
     const double wall_ms = ms_since(loop0);
+    for (auto id : bodies) reused += world.stats(id)->projection_reused ? 1 : 0;  // the last step (stats cost a pass)
     for (float p : hv.positions)
         if (!std::isfinite(p)) {
             t.why = "non-finite vertices";
@@ -136,7 +136,7 @@ Timing time_frames(const ModelPtr& model, std::unique_ptr<ReconstructionBackend>
     std::sort(sorted.begin(), sorted.end());
     t.p99_ms = sorted[std::min(sorted.size() - 1, static_cast<size_t>(0.99 * static_cast<double>(sorted.size())))];
     t.fps = wall_ms > 0 ? 1000.0 * a.frames / wall_ms : 0;
-    t.reused = static_cast<double>(reused) / (static_cast<double>(a.frames) * a.instances);
+    t.reused = static_cast<double>(reused) / a.instances;
     return t;
 }
 

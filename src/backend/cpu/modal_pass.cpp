@@ -5,8 +5,9 @@
 // the basis streams from memory once per pass, for every body of the batch together.
 //
 // The same source is compiled for the x86-64 baseline, AVX2+FMA and AVX-512 (function
-// target attributes, chosen at run time), and plainly elsewhere. Lane-wise partial sums
-// keep the reductions vectorisable without reassociating floats behind the compiler's back.
+// target attributes, chosen at run time). Lane-wise partial sums in vector registers
+// (GCC/Clang vector extensions) keep the reductions explicit: no reassociation behind
+// the compiler's back, a fixed summation order per path.
 #include "backend/cpu/modal_pass.hpp"
 
 #include <Eigen/Geometry>
@@ -21,11 +22,10 @@
 
 #if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
 #define HM_X86_DISPATCH 1
-#define HM_ALWAYS_INLINE inline __attribute__((always_inline))
 #else
 #define HM_X86_DISPATCH 0
-#define HM_ALWAYS_INLINE inline
 #endif
+#define HM_ALWAYS_INLINE inline __attribute__((always_inline))
 
 namespace hm::cpu {
 namespace {
@@ -42,41 +42,82 @@ struct ChunkArgs {
     int n0, n1;        // local nodes
 };
 
+#if defined(__GNUC__)
+// GCC/Clang vector extensions: one V is L floats; the target attribute of the caller
+// decides the registers (AVX-512: one zmm for 16, AVX2: one ymm for 8, SSE2: two xmm).
+typedef float V8 __attribute__((vector_size(32)));
+typedef float V16 __attribute__((vector_size(64)));
+template <class V>
+HM_ALWAYS_INLINE V loadv(const float* p) {
+    V v;
+    __builtin_memcpy(&v, p, sizeof(V));
+    return v;
+}
+template <class V>
+HM_ALWAYS_INLINE void storev(float* p, V v) {
+    __builtin_memcpy(p, &v, sizeof(V));
+}
+template <class V>
+HM_ALWAYS_INLINE float hsum(V v) {
+    float t = 0.0f;
+    for (int l = 0; l < static_cast<int>(sizeof(V) / sizeof(float)); ++l) t += v[l];
+    return t;
+}
+#else
+#error "modal_pass.cpp needs GCC or Clang vector extensions"
+#endif
+
 // One node, one body. Disp: also write the displacement. All 6 dot products are formed
 // either way (the Phi rows are read for the projection anyway), so that w and therefore
 // the projection are bit-identical whether or not the pass also reconstructs.
-template <int L, bool Disp>
+template <class V, bool Disp>
 HM_ALWAYS_INLINE void node_body(const float* __restrict blk, int s, const float* __restrict q, bool warping,
                                 const Eigen::Vector3d* fnode, float* __restrict acc, float* __restrict disp) {
-    float part[6][L];
-    for (int r = 0; r < 6; ++r)
-        for (int l = 0; l < L; ++l) part[r][l] = 0.0f;
-    for (int j = 0; j < s; j += L)
-        for (int r = 0; r < 6; ++r)
-            for (int l = 0; l < L; ++l) part[r][l] += blk[r * s + j + l] * q[j + l];
-    float y[6];
-    for (int r = 0; r < 6; ++r) {
-        float t = 0.0f;
-        for (int l = 0; l < L; ++l) t += part[r][l];
-        y[r] = t;
+    constexpr int L = static_cast<int>(sizeof(V) / sizeof(float));
+    V p0 = {}, p1 = {}, p2 = {}, p3 = {}, p4 = {}, p5 = {};
+    for (int j = 0; j < s; j += L) {
+        const V qv = loadv<V>(q + j);
+        p0 += loadv<V>(blk + j) * qv;
+        p1 += loadv<V>(blk + s + j) * qv;
+        p2 += loadv<V>(blk + 2 * s + j) * qv;
+        p3 += loadv<V>(blk + 3 * s + j) * qv;
+        p4 += loadv<V>(blk + 4 * s + j) * qv;
+        p5 += loadv<V>(blk + 5 * s + j) * qv;
     }
+    const float y[6] = {hsum(p0), hsum(p1), hsum(p2), hsum(p3), hsum(p4), hsum(p5)};
+    // W(w) uL = uL + a w x uL + b w x (w x uL),  R(w)^T f = f - c w x f + a w x (w x f):
+    // the coefficients of t = |w| once per node, in float (warping.hpp's series and forms).
     const Eigen::Vector3f w(y[3], y[4], y[5]);
+    float ca = 0, cb = 0, cc = 0;
+    if (warping) {
+        const float t = w.norm();
+        ca = warp::coef_a<float>(t);
+        if (Disp) cb = warp::coef_b<float>(t);
+        if (fnode) cc = warp::coef_c<float>(t);
+    }
     if constexpr (Disp) {
         const Eigen::Vector3f uL(y[0], y[1], y[2]);
-        const Eigen::Vector3f u = warping ? warp::apply_W<float>(w, uL) : uL;
+        Eigen::Vector3f u = uL;
+        if (warping) {
+            const Eigen::Vector3f wu = w.cross(uL);
+            u += ca * wu + cb * w.cross(wu);
+        }
         disp[0] = u.x(), disp[1] = u.y(), disp[2] = u.z();
     }
     if (fnode) {
-        const Eigen::Vector3d fl = warping ? warp::apply_RT<double>(w.cast<double>(), *fnode) : *fnode;
-        const float f0 = static_cast<float>(fl.x()), f1 = static_cast<float>(fl.y()), f2 = static_cast<float>(fl.z());
-        const float* __restrict p0 = blk;
-        const float* __restrict p1 = blk + s;
-        const float* __restrict p2 = blk + 2 * s;
-        for (int j = 0; j < s; ++j) acc[j] += p0[j] * f0 + p1[j] * f1 + p2[j] * f2;
+        Eigen::Vector3f fl = fnode->cast<float>();
+        if (warping) {
+            const Eigen::Vector3f wf = w.cross(fl);
+            fl += -cc * wf + ca * w.cross(wf);
+        }
+        const float f0 = fl.x(), f1 = fl.y(), f2 = fl.z();
+        for (int j = 0; j < s; j += L)
+            storev<V>(acc + j, loadv<V>(acc + j) + loadv<V>(blk + j) * f0 + loadv<V>(blk + s + j) * f1 +
+                                   loadv<V>(blk + 2 * s + j) * f2);
     }
 }
 
-template <int L>
+template <class V>
 HM_ALWAYS_INLINE void chunk_impl(const ChunkArgs& a) {
     const RegionModel& R = *a.R;
     const int s = R.basis_stride;
@@ -89,24 +130,26 @@ HM_ALWAYS_INLINE void chunk_impl(const ChunkArgs& a) {
             const Eigen::Vector3d* fp = nullptr;
             if (pb.field) {
                 const ForceField& F = *pb.field;
-                f = R.node_mass[i] * (F.accel - F.omega.cross(F.omega.cross(X - F.center)));
+                f = F.accel;
+                if (F.omega.x() != 0 || F.omega.y() != 0 || F.omega.z() != 0) f -= F.omega.cross(F.omega.cross(X - F.center));
+                f *= R.node_mass[i];
                 fp = &f;
             }
             const float* q = a.qf + static_cast<size_t>(b) * s;
             float* acc = a.acc + static_cast<size_t>(b) * s;
             if (pb.displacement)
-                node_body<L, true>(blk, s, q, pb.warping, fp, acc, pb.displacement + 3 * static_cast<size_t>(R.copy_offset + i));
+                node_body<V, true>(blk, s, q, pb.warping, fp, acc, pb.displacement + 3 * static_cast<size_t>(R.copy_offset + i));
             else if (fp)
-                node_body<L, false>(blk, s, q, pb.warping, fp, acc, nullptr);
+                node_body<V, false>(blk, s, q, pb.warping, fp, acc, nullptr);
         }
     }
 }
 
-void chunk_baseline(const ChunkArgs& a) { chunk_impl<8>(a); }
+void chunk_baseline(const ChunkArgs& a) { chunk_impl<V8>(a); }
 #if HM_X86_DISPATCH
-__attribute__((target("avx2,fma"))) void chunk_avx2(const ChunkArgs& a) { chunk_impl<8>(a); }
+__attribute__((target("avx2,fma"))) void chunk_avx2(const ChunkArgs& a) { chunk_impl<V8>(a); }
 __attribute__((target("avx512f,avx512vl,avx512bw,avx512dq,avx2,fma"))) void chunk_avx512(const ChunkArgs& a) {
-    chunk_impl<16>(a);
+    chunk_impl<V16>(a);
 }
 #endif
 
