@@ -21,7 +21,9 @@
 #include <cstring>
 #include <exception>
 #include <filesystem>
+#include <fstream>
 #include <limits>
+#include <string_view>
 #include <unordered_map>
 #include <utility>
 
@@ -157,9 +159,85 @@ Result<SurfaceMesh> read_off(const std::string& path, std::string text) {
     return mesh;
 }
 
+/// Bytes one value of a PLY property type takes in a binary file (0: unknown type).
+std::size_t ply_type_size(std::string_view t) {
+    if (t == "char" || t == "uchar" || t == "int8" || t == "uint8") return 1;
+    if (t == "short" || t == "ushort" || t == "int16" || t == "uint16") return 2;
+    if (t == "int" || t == "uint" || t == "int32" || t == "uint32" || t == "float" || t == "float32") return 4;
+    if (t == "double" || t == "float64") return 8;
+    return 0;
+}
+
+/// assimp's PLY importer reserves what the header's element counts say before it reads
+/// a single element: a header claiming 10^12 vertices would be a 12 TB allocation. Any
+/// file that starts like a PLY file (whatever its extension: assimp also picks an
+/// importer by content) is checked here first: every element count must fit in the
+/// bytes after the header (an element takes at least 2 bytes per property in ASCII, its
+/// properties' sizes in binary, and at least 1 byte in any case).
+Status check_ply_counts(const std::string& path, const std::string& where) {
+    std::ifstream f(path, std::ios::binary);
+    if (!f) return Status::ok();  // assimp says why
+    constexpr std::size_t kMaxHeader = std::size_t{1} << 20;
+    std::string head(kMaxHeader, '\0');
+    f.read(head.data(), static_cast<std::streamsize>(head.size()));
+    head.resize(static_cast<std::size_t>(f.gcount()));
+    const auto lower = [](char c) { return static_cast<char>(std::tolower(static_cast<unsigned char>(c))); };
+    if (head.size() < 4 || lower(head[0]) != 'p' || lower(head[1]) != 'l' || lower(head[2]) != 'y' ||
+        !std::isspace(static_cast<unsigned char>(head[3]))) {
+        return Status::ok();  // not a PLY file
+    }
+    std::size_t end = std::string::npos;
+    for (std::size_t at = head.find("end_header"); at != std::string::npos; at = head.find("end_header", at + 1)) {
+        const std::size_t nl = head.find('\n', at);
+        if ((at == 0 || head[at - 1] == '\n' || head[at - 1] == '\r') && nl != std::string::npos) {
+            end = nl + 1;
+            break;
+        }
+    }
+    if (end == std::string::npos) return Status::error(where + ": PLY header without end_header in its first 1 MiB");
+    std::error_code ec;
+    const auto size = std::filesystem::file_size(path, ec);
+    if (ec) return Status::ok();
+    const uint64_t body = size > end ? size - end : 0;
+    detail::LineReader r(where, head.substr(0, end));
+    bool binary = false;
+    struct Element {
+        std::string name;
+        uint64_t count = 0;
+        uint64_t min_bytes = 0;  // per element
+        int64_t line = 0;
+    };
+    std::vector<Element> elements;
+    while (r.next()) {
+        if (r[0] == "format" && r.size() >= 2) binary = r[1] != "ascii";
+        if (r[0] == "element") {
+            if (r.size() != 3) return r.error("PLY element: expected 'element NAME COUNT'");
+            int64_t n = 0;
+            if (auto st = r.get_int(2, n, "PLY element count", 0, INT64_MAX); !st) return st;
+            elements.push_back({detail::printable(r[1]), static_cast<uint64_t>(n), 0, r.line()});
+        } else if (r[0] == "property" && !elements.empty()) {
+            const bool list = r.size() >= 2 && r[1] == "list";
+            const std::size_t bytes = r.size() >= 2 ? ply_type_size(list && r.size() >= 3 ? r[2] : r[1]) : 0;
+            elements.back().min_bytes += binary ? std::max<std::size_t>(bytes, 1) : 2;
+        }
+    }
+    uint64_t need = 0;
+    for (const auto& e : elements) {
+        const uint64_t per = std::max<uint64_t>(e.min_bytes, 1);
+        if (e.count > (body - need) / per) {
+            return Status::error(where + ":" + std::to_string(e.line) + ": PLY element '" + e.name + "' claims " +
+                                 std::to_string(e.count) + " elements, more than the " + std::to_string(body) +
+                                 " bytes after the header hold");
+        }
+        need += e.count * per;
+    }
+    return Status::ok();
+}
+
 /// Any other format, through assimp. Node transforms are applied.
 Result<SurfaceMesh> read_assimp(const std::string& path) {
     const std::string where = detail::printable(path, 400);
+    if (auto st = check_ply_counts(path, where); !st) return st;
     Assimp::Importer importer;
     const aiScene* scene = importer.ReadFile(path, aiProcess_Triangulate);
     if (scene == nullptr || (scene->mFlags & AI_SCENE_FLAGS_INCOMPLETE) != 0 || scene->mRootNode == nullptr) {
