@@ -151,6 +151,7 @@ int run_render(const RenderArgs& a) {
     out["device"] = s.context().properties.deviceName;
     out["render_vertices"] = s.model()->render.rest.size();
     out["render_triangles"] = s.model()->render.triangles.size();
+    out["camera"] = s.close_up() ? "close-up" : "whole scene";
     out["median_ms"] = {{"step", median_of(s.step_ms)},
                         {"reconstruct", median_of(s.recon_ms)},
                         {"draw_readback", median_of(s.draw_ms)},

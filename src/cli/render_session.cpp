@@ -115,18 +115,30 @@ Result<std::unique_ptr<RenderSession>> RenderSession::create(const RenderSession
         for (const auto& p : m.render.rest) grow(rlo, rhi, bd.transform * p);
     }
     Eigen::Vector3f lo = rlo, hi = rhi;
+    // Per node of body 0 (the one the actions drive): the bounds it sweeps, for the close-up.
+    std::vector<Eigen::Vector3f> nlo, nhi;
+    std::vector<int> driven;
     if (o.planned_frames > 0) {
         World pre(wd);
         std::vector<BodyId> pb;
         SceneActions pa;
         if (auto st = make_world(pre, pb, pa); !st) return st;
+        driven = pa.driven_nodes(m);
         std::vector<Eigen::Vector3d> x;
+        pre.node_positions(pb[0], x);
+        nlo.assign(x.size(), Eigen::Vector3f::Constant(1e30f));
+        nhi.assign(x.size(), Eigen::Vector3f::Constant(-1e30f));
+        auto sweep = [&](const std::vector<Eigen::Vector3d>& body0) {
+            for (size_t i = 0; i < body0.size() && i < nlo.size(); ++i) grow(nlo[i], nhi[i], body0[i]);
+        };
+        sweep(x);
         for (int f = 1; f <= o.planned_frames; ++f) {
             pa.apply(pre, pb[0], f, s->sim_.dt);
             if (!pre.step(s->sim_.dt)) break;  // the real run reports the failure
             for (const BodyId b : pb) {
                 pre.node_positions(b, x);
                 for (const auto& p : x) grow(lo, hi, p);
+                if (b == pb[0]) sweep(x);
             }
         }
     }
@@ -137,8 +149,26 @@ Result<std::unique_ptr<RenderSession>> RenderSession::create(const RenderSession
         lo = lo.cwiseMax(rlo - pad);
         hi = hi.cwiseMin(rhi + pad);
     }
+    // Close-up: what the actions move directly (the regions they turn, the nodes they drag),
+    // over the bounds it sweeps. When that is small (under 40 % of the scene's largest side:
+    // jaws opening on a dragon) the camera frames it, with a margin of a tenth of its size,
+    // instead of the whole scene.
+    Eigen::Vector3f flo = Eigen::Vector3f::Constant(1e30f), fhi = Eigen::Vector3f::Constant(-1e30f);
+    for (const int n : driven)
+        if (size_t(n) < nlo.size()) flo = flo.cwiseMin(nlo[size_t(n)]), fhi = fhi.cwiseMax(nhi[size_t(n)]);
+    flo = flo.cwiseMax(lo), fhi = fhi.cwiseMin(hi);
+    s->close_up_ = flo.x() <= fhi.x() && (fhi - flo).maxCoeff() < 0.4f * (hi - lo).maxCoeff();
     const float aspect = float(o.width) / float(o.height);
-    s->camera_ = render::Camera::fit(lo, hi, aspect, 1.12f);
+    if (s->close_up_) {
+        const Eigen::Vector3f margin = Eigen::Vector3f::Constant(0.1f * (fhi - flo).maxCoeff());
+        s->camera_ = render::Camera::fit((flo - margin).cwiseMax(lo), (fhi + margin).cwiseMin(hi), aspect, 1.12f);
+        // near / far for the whole scene, which now extends past the fitted box
+        const render::Camera whole = render::Camera::fit(lo, hi, aspect, 1.12f);
+        s->camera_.near_plane = 0.01f * (s->camera_.eye - s->camera_.target).norm();
+        s->camera_.far_plane = std::max(s->camera_.far_plane, whole.far_plane + (s->camera_.eye - whole.eye).norm());
+    } else {
+        s->camera_ = render::Camera::fit(lo, hi, aspect, 1.12f);
+    }
     s->renderer_->set_style(render::style_for_bounds(lo, hi));
 
     // ---- colliders: the ground grid on an upward plane, meshes for the others

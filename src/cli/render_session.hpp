@@ -23,7 +23,10 @@
 // mesh united with the bounds the tet nodes sweep over the planned frames (a quick
 // CPU pre-run), so that motion is visible and the body stays in the picture; the swept
 // part is clipped to the rest bounds grown by twice their size (a run that blows up
-// does not shrink the body to a dot).
+// does not shrink the body to a dot). When what the actions move directly (the regions
+// orient actions turn, the nodes drag actions hold) sweeps under 40 % of the scene's
+// largest side, the camera frames that part close up instead (close_up()): the dragon's
+// jaws rather than the whole dragon.
 #pragma once
 #include <memory>
 #include <string>
@@ -68,6 +71,8 @@ public:
     [[nodiscard]] render::SceneRenderer& renderer() { return *renderer_; }
     [[nodiscard]] render::GpuContext& context() { return *ctx_; }
     [[nodiscard]] const render::Camera& camera() const { return camera_; }
+    /// Whether the camera frames only the moving part of the scene (see the top comment).
+    [[nodiscard]] bool close_up() const { return close_up_; }
     [[nodiscard]] std::string backend_name() { return world_->backend().name(); }
     /// Validation errors + warnings so far (the adopted backend's calls included).
     [[nodiscard]] uint64_t validation_messages() const { return ctx_->validation_messages(); }
@@ -95,6 +100,7 @@ private:
     std::vector<BodyId> batch_order_;  ///< Vulkan path: body of each range of the batch output
     SceneActions actions_;
     render::Camera camera_;
+    bool close_up_ = false;
     int frame_ = 0;
     std::vector<HostVertices> host_;  ///< CPU path: per body
     static constexpr int kColliderSlot = 1 << 20;  ///< mesh slot of collider 0 (bodies use 0..n-1)

@@ -1,6 +1,8 @@
 // Scene initial state + actions on a World body (see scene_actions.hpp).
 #include "cli/scene_actions.hpp"
 
+#include <algorithm>
+
 namespace hm::cli {
 
 Status check_model_matches(const Model& m, const SceneDesc& s) {
@@ -124,6 +126,18 @@ void SceneActions::apply(World& world, BodyId body, int frame, double dt) const 
             world.set_constraint_target(l.c, eval_keys(l.action.keys, t1));
         }
     }
+}
+
+std::vector<int> SceneActions::driven_nodes(const Model& m) const {
+    std::vector<int> out;
+    for (const auto& l : live_) {
+        if (l.action.type == ActionDesc::Type::Drag) out.insert(out.end(), l.nodes.begin(), l.nodes.end());
+        if (l.action.type == ActionDesc::Type::Orient && l.region >= 0)
+            out.insert(out.end(), m.regions[size_t(l.region)].nodes.begin(), m.regions[size_t(l.region)].nodes.end());
+    }
+    std::sort(out.begin(), out.end());
+    out.erase(std::unique(out.begin(), out.end()), out.end());
+    return out;
 }
 
 }  // namespace hm::cli

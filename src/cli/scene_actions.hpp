@@ -51,6 +51,9 @@ public:
                   const std::function<void(const std::string&)>& warn = {});
     /// Call before stepping from frame - 1 to frame (frame >= 1) with step dt.
     void apply(World& world, BodyId body, int frame, double dt) const;
+    /// The input nodes the actions move directly (sorted, unique): every node of a region an
+    /// orient action turns and the node a drag action holds. Force actions only load the body.
+    [[nodiscard]] std::vector<int> driven_nodes(const Model& m) const;
 
 private:
     struct Live {

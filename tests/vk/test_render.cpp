@@ -3,7 +3,7 @@
 // layers on. Property checks rather than golden images:
 //  * every scene in scenes/*.json (globbed at run time) draws a body that covers a
 //    good part of the image (against the same frame with the mesh hidden), and whose
-//    silhouette moves between frame 0 and frame N;
+//    silhouette moves between frame 0 and frame N; the dragon's jaws get a close-up;
 //  * the CPU backend (host vertices uploaded) and the Vulkan backend (compute output
 //    bound as vertex buffers) give the same image;
 //  * the 2D overlay lands where it is told; Camera::fit keeps a box in the frustum;
@@ -128,8 +128,16 @@ TEST_CASE("render: every shipped scene draws a visible body that moves (lavapipe
         size_t moved = 0;
         for (size_t i = 0; i < pixels; ++i) moved += first.body[i] != last.body[i];
         MESSAGE(fs::path(path).filename().string() << ": body " << body0 << " -> " << bodyN << " px of " << pixels
-                                                   << ", silhouette changed on " << moved << " px");
+                                                   << ", silhouette changed on " << moved << " px"
+                                                   << std::string((*s)->close_up() ? ", close-up" : ""));
         CHECK(moved >= std::max<size_t>(12, pixels / 500));
+        // The camera frames what the actions move when it is small: the dragon's jaws fill
+        // the frame (their opening changes 1/25 of it); scenes without actions are whole.
+        if (scene->actions.empty()) CHECK(!(*s)->close_up());
+        if (fs::path(path).filename() == "dragon_jaws.json") {
+            CHECK((*s)->close_up());
+            CHECK(moved >= pixels / 25);
+        }
         CHECK((*s)->validation_messages() == 0);
     }
 }
