@@ -95,9 +95,14 @@ TEST_CASE("modal pass: displacements and projection equal the double evaluation 
         for (int path = 0; path <= static_cast<int>(best); ++path) {
             const cpu::Simd used = cpu::set_simd_path(static_cast<cpu::Simd>(path));
             CAPTURE(cpu::simd_name(used));
-            const Run r = run_pass(m, qs, F, warp, 1);
-            for (int b = 0; b < nb; ++b) {
+            // the batch (vectorised across bodies) and each body alone (vectorised along the modes)
+            const Run batch = run_pass(m, qs, F, warp, 1);
+            for (int b = 0; b < 2 * nb; ++b) {
                 CAPTURE(b);
+                const bool alone = b >= nb;
+                const Run r = alone ? run_pass(m, {qs[b - nb]}, {F[b - nb]}, {warp[b - nb]}, 1) : batch;
+                if (alone) b -= nb;
+                const int slot = alone ? 0 : b;
                 std::vector<double> cp;
                 reconstruct_copies(m, qs[b].data(), warp[b] != 0, cp);
                 double err = 0, scale = 0;
@@ -106,50 +111,54 @@ TEST_CASE("modal pass: displacements and projection equal the double evaluation 
                     const Eigen::Vector3d X = m.rest_positions[R.nodes[m.copy_local[c]]];
                     for (int k = 0; k < 3; ++k) {
                         const double u = cp[3 * c + k] - X[k];
-                        err = std::max(err, std::abs(r.disp[3 * (static_cast<size_t>(b) * m.total_copies + c) + k] - u));
+                        err = std::max(err, std::abs(r.disp[3 * (static_cast<size_t>(slot) * m.total_copies + c) + k] - u));
                         scale = std::max(scale, std::abs(u));
                     }
                 }
                 CHECK(scale > 1e-3);  // a state that moves the nodes
                 CHECK(err <= 2e-6 * scale);
                 const Eigen::VectorXd ref = reference_projection(m, qs[b], F[b], warp[b] != 0);
-                const Eigen::Map<const Eigen::VectorXd> got(r.proj.data() + static_cast<size_t>(b) * m.total_modes, m.total_modes);
+                const Eigen::Map<const Eigen::VectorXd> got(r.proj.data() + static_cast<size_t>(slot) * m.total_modes, m.total_modes);
                 CHECK(ref.norm() > 0);
                 CHECK((got - ref).norm() <= 1e-6 * ref.norm());
                 // the warped projection is not the linear one at these rotations (the test sees R(w))
                 if (warp[b]) CHECK((reference_projection(m, qs[b], F[b], false) - ref).norm() > 1e-2 * ref.norm());
+                if (alone) b += nb;
             }
         }
         cpu::set_simd_path(best);
     }
 }
 
-TEST_CASE("modal pass: a batch, one body at a time, and 1 or 2 threads give bit-identical results") {
+TEST_CASE("modal pass: 1 or 2 threads give bit-identical results, for one body and for batches") {
     auto g = hmtest::rng("modal_pass_batch");
     std::normal_distribution<double> n(0, 1);
     const auto mp = hmtest::share(bake(hmtest::box_mesh(18, 7, 7, 1.0, 0.3, 0.3), nullptr, hmtest::one_region_scene(1e5, 0.4, 1000, 40)));
     const Model& m = *mp;
-    const int nb = 4;
-    std::vector<Eigen::VectorXd> qs;
-    std::vector<ForceField> F(nb);
-    std::vector<uint8_t> warp(nb, 1);
-    for (int b = 0; b < nb; ++b) {
-        qs.push_back(random_q(m, g));
-        F[b].accel = Eigen::Vector3d(n(g), n(g), n(g));
-        F[b].omega = Eigen::Vector3d(n(g), n(g), n(g));
-    }
-    // large enough that 2 threads really split (nodes x stride x bodies above the pass's threshold)
+    // large enough that 2 threads really split a single body (nodes x stride above the pass's threshold)
     REQUIRE(static_cast<double>(m.regions[0].local_nodes()) * m.regions[0].basis_stride * 9 >= 4e5);
-    const Run all1 = run_pass(m, qs, F, warp, 1), all2 = run_pass(m, qs, F, warp, 2);
-    CHECK(std::memcmp(all1.disp.data(), all2.disp.data(), all1.disp.size() * sizeof(float)) == 0);
-    CHECK(std::memcmp(all1.proj.data(), all2.proj.data(), all1.proj.size() * sizeof(double)) == 0);
-    for (int b = 0; b < nb; ++b) {
-        for (int threads : {1, 2}) {
-            const Run one = run_pass(m, {qs[b]}, {F[b]}, {warp[b]}, threads);
-            CHECK(std::memcmp(one.disp.data(), all1.disp.data() + static_cast<size_t>(b) * 3 * m.total_copies,
-                              one.disp.size() * sizeof(float)) == 0);
-            CHECK(std::memcmp(one.proj.data(), all1.proj.data() + static_cast<size_t>(b) * m.total_modes,
-                              one.proj.size() * sizeof(double)) == 0);
+    for (int nb : {1, 2, 37}) {  // one body; a pair (per-body path); a batch of 37 (groups of lanes, padded)
+        CAPTURE(nb);
+        std::vector<Eigen::VectorXd> qs;
+        std::vector<ForceField> F(nb);
+        std::vector<uint8_t> warp(nb, 1);
+        for (int b = 0; b < nb; ++b) {
+            qs.push_back(random_q(m, g));
+            F[b].accel = Eigen::Vector3d(n(g), n(g), n(g));
+            F[b].omega = Eigen::Vector3d(n(g), n(g), n(g));
+        }
+        const Run r1 = run_pass(m, qs, F, warp, 1), r2 = run_pass(m, qs, F, warp, 2);
+        CHECK(std::memcmp(r1.disp.data(), r2.disp.data(), r1.disp.size() * sizeof(float)) == 0);
+        CHECK(std::memcmp(r1.proj.data(), r2.proj.data(), r1.proj.size() * sizeof(double)) == 0);
+        // and the batch agrees with each body alone to float rounding
+        for (int b = 0; b < nb; b += 9) {
+            const Run one = run_pass(m, {qs[b]}, {F[b]}, {warp[b]}, 1);
+            const Eigen::Map<const Eigen::VectorXd> pa(one.proj.data(), m.total_modes),
+                pb(r1.proj.data() + static_cast<size_t>(b) * m.total_modes, m.total_modes);
+            CHECK((pa - pb).norm() <= 1e-6 * pa.norm());
+            const Eigen::Map<const Eigen::VectorXf> da(one.disp.data(), 3 * m.total_copies),
+                db(r1.disp.data() + static_cast<size_t>(b) * 3 * m.total_copies, 3 * m.total_copies);
+            CHECK((da - db).cwiseAbs().maxCoeff() <= 2e-6f * da.cwiseAbs().maxCoeff());
         }
     }
 }

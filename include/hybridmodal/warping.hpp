@@ -24,18 +24,38 @@ constexpr S series_switch() {
     return S(0.5);
 }
 
+/// The Taylor branches of a, b, c below as polynomials in t2 = t^2, with coefficients of
+/// precision S; T may be S or a vector of S (the CPU batch pass evaluates many nodes at once).
+template <class S, class T>
+T series_a(T t2) {  // sum_n (-1)^n t^(2n) / (2n+2)!
+    return S(1) / S(2) -
+           t2 * (S(1) / S(24) -
+                 t2 * (S(1) / S(720) -
+                       t2 * (S(1) / S(40320) -
+                             t2 * (S(1) / S(3628800) - t2 * (S(1) / S(479001600) - t2 / S(87178291200.0))))));
+}
+template <class S, class T>
+T series_b(T t2) {  // sum_n (-1)^n t^(2n) / (2n+3)!
+    return S(1) / S(6) -
+           t2 * (S(1) / S(120) -
+                 t2 * (S(1) / S(5040) -
+                       t2 * (S(1) / S(362880) -
+                             t2 * (S(1) / S(39916800) - t2 * (S(1) / S(6227020800.0) - t2 / S(1307674368000.0))))));
+}
+template <class S, class T>
+T series_c(T t2) {  // sum_n (-1)^n t^(2n) / (2n+1)!
+    return S(1) -
+           t2 * (S(1) / S(6) -
+                 t2 * (S(1) / S(120) -
+                       t2 * (S(1) / S(5040) -
+                             t2 * (S(1) / S(362880) - t2 * (S(1) / S(39916800) - t2 / S(6227020800.0))))));
+}
+
 /// a(t) = (1 - cos t) / t^2
 template <class S>
 S coef_a(S t) {
     const S t2 = t * t;
-    if (t < series_switch<S>()) {
-        // sum_n (-1)^n t^(2n) / (2n+2)!
-        return S(1) / S(2) -
-               t2 * (S(1) / S(24) -
-                     t2 * (S(1) / S(720) -
-                           t2 * (S(1) / S(40320) -
-                                 t2 * (S(1) / S(3628800) - t2 * (S(1) / S(479001600) - t2 / S(87178291200.0))))));
-    }
+    if (t < series_switch<S>()) return series_a<S>(t2);
     const S s = std::sin(t / S(2));
     return S(2) * s * s / t2;
 }
@@ -44,15 +64,7 @@ S coef_a(S t) {
 template <class S>
 S coef_b(S t) {
     const S t2 = t * t;
-    if (t < series_switch<S>()) {
-        // sum_n (-1)^n t^(2n) / (2n+3)!
-        return S(1) / S(6) -
-               t2 * (S(1) / S(120) -
-                     t2 * (S(1) / S(5040) -
-                           t2 * (S(1) / S(362880) -
-                                 t2 * (S(1) / S(39916800) -
-                                       t2 * (S(1) / S(6227020800.0) - t2 / S(1307674368000.0))))));
-    }
+    if (t < series_switch<S>()) return series_b<S>(t2);
     return (t - std::sin(t)) / (t2 * t);
 }
 
@@ -60,14 +72,7 @@ S coef_b(S t) {
 template <class S>
 S coef_c(S t) {
     const S t2 = t * t;
-    if (t < series_switch<S>()) {
-        // sum_n (-1)^n t^(2n) / (2n+1)!
-        return S(1) -
-               t2 * (S(1) / S(6) -
-                     t2 * (S(1) / S(120) -
-                           t2 * (S(1) / S(5040) -
-                                 t2 * (S(1) / S(362880) - t2 * (S(1) / S(39916800) - t2 / S(6227020800.0))))));
-    }
+    if (t < series_switch<S>()) return series_c<S>(t2);
     return std::sin(t) / t;
 }
 

@@ -13,6 +13,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <cstdlib>
 #include <cstring>
 #include <thread>
@@ -31,6 +32,7 @@ namespace hm::cpu {
 namespace {
 
 constexpr int kChunk = 64;  // nodes per partial sum of the projection (fixed: results do not depend on threads)
+constexpr int kGroupMin = 4;  // batches of this many bodies or more are vectorised across the bodies
 
 struct ChunkArgs {
     const Model* m;
@@ -145,6 +147,124 @@ HM_ALWAYS_INLINE void chunk_impl(const ChunkArgs& a) {
     }
 }
 
+// ---- batches: many bodies of one model, vectorised across the bodies --------------------
+// A group is L bodies (one vector lane each). Per node: 6 dot products as k broadcast
+// multiply-adds into 6 vectors of L bodies, the warping and the field for the L bodies at
+// once, and the projection as k multiply-adds into the group's k x L accumulator. No
+// horizontal sums, and the per-node overhead is shared by L bodies.
+struct GroupArgs {
+    const Model* m;
+    const RegionModel* R;
+    PassBody* bodies;
+    int count;          // bodies in the batch
+    const float* qt;    // groups x k x L: q_j of the group's bodies (zero for padding lanes)
+    float* acc;         // groups x k x L projection accumulators
+    int g0, g1;         // groups
+    int n0, n1;         // local nodes
+};
+
+template <class V>
+HM_ALWAYS_INLINE void group_impl(const GroupArgs& a) {
+    constexpr int L = static_cast<int>(sizeof(V) / sizeof(float));
+    const RegionModel& R = *a.R;
+    const int s = R.basis_stride, k = R.modes();
+    for (int g = a.g0; g < a.g1; ++g) {
+        // Lane data of the group: warping mask, field, displacement targets.
+        V wmask = {}, ax = {}, ay = {}, az = {}, ox = {}, oy = {}, oz = {};
+        double cx[L] = {}, cy[L] = {}, cz[L] = {};
+        bool spin = false, any_field = false;
+        float* disp[L];
+        for (int l = 0; l < L; ++l) {
+            const int b = g * L + l;
+            disp[l] = nullptr;
+            if (b >= a.count) continue;
+            const PassBody& pb = a.bodies[b];
+            wmask[l] = pb.warping ? 1.0f : 0.0f;
+            disp[l] = pb.displacement;
+            if (pb.field) {
+                any_field = true;
+                ax[l] = static_cast<float>(pb.field->accel.x()), ay[l] = static_cast<float>(pb.field->accel.y()),
+                az[l] = static_cast<float>(pb.field->accel.z());
+                ox[l] = static_cast<float>(pb.field->omega.x()), oy[l] = static_cast<float>(pb.field->omega.y()),
+                oz[l] = static_cast<float>(pb.field->omega.z());
+                cx[l] = pb.field->center.x(), cy[l] = pb.field->center.y(), cz[l] = pb.field->center.z();
+                spin = spin || pb.field->omega.squaredNorm() > 0;
+            }
+        }
+        const float* qt = a.qt + static_cast<size_t>(g) * k * L;
+        float* acc = a.acc + static_cast<size_t>(g) * k * L;
+        for (int i = a.n0; i < a.n1; ++i) {
+            const float* blk = R.basis_f.data() + static_cast<size_t>(6) * s * i;
+            V y0 = {}, y1 = {}, y2 = {}, y3 = {}, y4 = {}, y5 = {};
+            for (int j = 0; j < k; ++j) {
+                const V qj = loadv<V>(qt + static_cast<size_t>(j) * L);
+                y0 += blk[j] * qj;
+                y1 += blk[s + j] * qj;
+                y2 += blk[2 * s + j] * qj;
+                y3 += blk[3 * s + j] * qj;
+                y4 += blk[4 * s + j] * qj;
+                y5 += blk[5 * s + j] * qj;
+            }
+            // warping coefficients (warping.hpp): the series for every lane below the switch
+            const V t2 = y3 * y3 + y4 * y4 + y5 * y5;
+            V ca, cb, cc;
+            bool small = true;
+            const float sw2 = warp::series_switch<float>() * warp::series_switch<float>();
+            for (int l = 0; l < L; ++l) small = small && t2[l] < sw2;
+            if (small) {
+                ca = warp::series_a<float>(t2), cb = warp::series_b<float>(t2), cc = warp::series_c<float>(t2);
+            } else {
+                for (int l = 0; l < L; ++l) {
+                    const float t = std::sqrt(t2[l]);
+                    ca[l] = warp::coef_a<float>(t), cb[l] = warp::coef_b<float>(t), cc[l] = warp::coef_c<float>(t);
+                }
+            }
+            ca *= wmask, cb *= wmask, cc *= wmask;
+            bool want_disp = false;
+            for (int l = 0; l < L; ++l) want_disp = want_disp || disp[l];
+            if (want_disp) {
+                const V wux = y4 * y2 - y5 * y1, wuy = y5 * y0 - y3 * y2, wuz = y3 * y1 - y4 * y0;  // w x uL
+                const V ux = y0 + ca * wux + cb * (y4 * wuz - y5 * wuy);
+                const V uy = y1 + ca * wuy + cb * (y5 * wux - y3 * wuz);
+                const V uz = y2 + ca * wuz + cb * (y3 * wuy - y4 * wux);
+                const size_t o = 3 * static_cast<size_t>(R.copy_offset + i);
+                for (int l = 0; l < L; ++l)
+                    if (disp[l]) disp[l][o] = ux[l], disp[l][o + 1] = uy[l], disp[l][o + 2] = uz[l];
+            }
+            if (!any_field) continue;
+            const float mi = static_cast<float>(R.node_mass[i]);
+            V fx = ax, fy = ay, fz = az;
+            if (spin) {  // - omega x (omega x r), r = X - c per lane
+                const Eigen::Vector3d X = a.m->rest_positions[R.nodes[i]];
+                V rx, ry, rz;
+                for (int l = 0; l < L; ++l)
+                    rx[l] = static_cast<float>(X.x() - cx[l]), ry[l] = static_cast<float>(X.y() - cy[l]),
+                    rz[l] = static_cast<float>(X.z() - cz[l]);
+                const V px = oy * rz - oz * ry, py = oz * rx - ox * rz, pz = ox * ry - oy * rx;
+                fx -= oy * pz - oz * py, fy -= oz * px - ox * pz, fz -= ox * py - oy * px;
+            }
+            fx *= mi, fy *= mi, fz *= mi;
+            // R(w)^T f = f - c w x f + a w x (w x f)
+            const V wfx = y4 * fz - y5 * fy, wfy = y5 * fx - y3 * fz, wfz = y3 * fy - y4 * fx;
+            const V l0 = fx - cc * wfx + ca * (y4 * wfz - y5 * wfy);
+            const V l1 = fy - cc * wfy + ca * (y5 * wfx - y3 * wfz);
+            const V l2 = fz - cc * wfz + ca * (y3 * wfy - y4 * wfx);
+            for (int j = 0; j < k; ++j) {
+                float* aj = acc + static_cast<size_t>(j) * L;
+                storev<V>(aj, loadv<V>(aj) + blk[j] * l0 + blk[s + j] * l1 + blk[2 * s + j] * l2);
+            }
+        }
+    }
+}
+
+void group_baseline(const GroupArgs& a) { group_impl<V8>(a); }
+#if HM_X86_DISPATCH
+__attribute__((target("avx2,fma"))) void group_avx2(const GroupArgs& a) { group_impl<V8>(a); }
+__attribute__((target("avx512f,avx512vl,avx512bw,avx512dq,avx2,fma"))) void group_avx512(const GroupArgs& a) {
+    group_impl<V16>(a);
+}
+#endif
+
 void chunk_baseline(const ChunkArgs& a) { chunk_impl<V8>(a); }
 #if HM_X86_DISPATCH
 __attribute__((target("avx2,fma"))) void chunk_avx2(const ChunkArgs& a) { chunk_impl<V8>(a); }
@@ -179,6 +299,18 @@ Simd initial_path() {
 std::atomic<int>& path_slot() {
     static std::atomic<int> p{static_cast<int>(initial_path())};
     return p;
+}
+
+int group_lanes() { return static_cast<Simd>(path_slot().load(std::memory_order_relaxed)) == Simd::Avx512 ? 16 : 8; }
+
+void run_group(const GroupArgs& a) {
+    switch (static_cast<Simd>(path_slot().load(std::memory_order_relaxed))) {
+#if HM_X86_DISPATCH
+        case Simd::Avx512: group_avx512(a); return;
+        case Simd::Avx2: group_avx2(a); return;
+#endif
+        default: group_baseline(a); return;
+    }
 }
 
 void run_chunk(const ChunkArgs& a) {
@@ -225,6 +357,36 @@ Simd set_simd_path(Simd s) {
     return use;
 }
 
+namespace {
+
+// A batch of count >= kGroupMin bodies: groups of L bodies, the groups split over the workers;
+// the node loop is outermost within a worker so the basis streams once per worker.
+void batch_region(const Model& m, const RegionModel& R, PassBody* bodies, int count, int threads, const ParallelFor* pf) {
+    const int k = R.modes(), n = R.local_nodes();
+    const int L = group_lanes();
+    const int groups = (count + L - 1) / L;
+    std::vector<float> qt(static_cast<size_t>(groups) * k * L, 0.0f), acc(qt.size(), 0.0f);
+    for (int b = 0; b < count; ++b)
+        for (int j = 0; j < k; ++j)
+            qt[(static_cast<size_t>(b / L) * k + j) * L + b % L] = static_cast<float>(bodies[b].q[R.offset + j]);
+    const int chunks = (n + kChunk - 1) / kChunk;
+    parallel(groups, threads, pf, [&](int g0, int g1) {
+        for (int c = 0; c < chunks; ++c) {
+            std::fill(acc.begin() + static_cast<ptrdiff_t>(g0) * k * L, acc.begin() + static_cast<ptrdiff_t>(g1) * k * L, 0.0f);
+            for (int g = g0; g < g1; ++g)  // one group at a time: its k x L accumulator stays in L1
+                run_group({&m, &R, bodies, count, qt.data(), acc.data(), g, g + 1, c * kChunk, std::min(n, (c + 1) * kChunk)});
+            for (int b = g0 * L; b < std::min(count, g1 * L); ++b) {  // proj += (double) acc, in chunk order
+                if (!bodies[b].field || !bodies[b].projection) continue;
+                double* p = bodies[b].projection + R.offset;
+                const float* ab = acc.data() + static_cast<size_t>(b / L) * k * L + b % L;
+                for (int j = 0; j < k; ++j) p[j] += static_cast<double>(ab[static_cast<size_t>(j) * L]);
+            }
+        }
+    });
+}
+
+}  // namespace
+
 void modal_pass(const Model& m, PassBody* bodies, int count, int threads, const ParallelFor* pf) {
     if (count <= 0) return;
     threads = std::max(1, threads);
@@ -234,6 +396,10 @@ void modal_pass(const Model& m, PassBody* bodies, int count, int threads, const 
             for (int b = 0; b < count; ++b)
                 if (bodies[b].displacement)
                     std::fill_n(bodies[b].displacement + 3 * static_cast<size_t>(R.copy_offset), 3 * static_cast<size_t>(n), 0.0f);
+            continue;
+        }
+        if (count >= kGroupMin) {
+            batch_region(m, R, bodies, count, threads, pf);
             continue;
         }
         std::vector<float> qf(static_cast<size_t>(count) * s, 0.0f);
