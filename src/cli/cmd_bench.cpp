@@ -18,7 +18,9 @@
 #include <iostream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <cstring>
 #include <random>
+#include <thread>
 #include <sstream>
 
 #include "cli/commands.hpp"
@@ -41,7 +43,43 @@ struct BenchArgs {
     std::string data = "data/meshes", json, backend = "all", surface = "tet";
     int frames = 300, warmup = 20, threads = 1, instances = 1;
     bool validation = false;
+    bool stream = false;   ///< also measure the machine's copy bandwidth
+    bool no_fuse = false;  ///< the step makes its own basis pass (the backend hides its fused projection)
 };
+
+/// A backend that forwards to another but does not offer the fused projection: with it the
+/// step streams the basis itself (two passes per frame instead of one), for before/after rows.
+class NoFuse final : public ReconstructionBackend {
+public:
+    explicit NoFuse(std::unique_ptr<ReconstructionBackend> b) : b_(std::move(b)) {}
+    [[nodiscard]] std::string name() const override { return b_->name(); }
+    Status reconstruct(const ReconstructBatch& batch, HostVertices* out) override { return b_->reconstruct(batch, out); }
+
+private:
+    std::unique_ptr<ReconstructionBackend> b_;
+};
+
+/// STREAM-like copy bandwidth of this machine [GB/s, bytes read + written], best of 5 copies
+/// of 256 MiB on `threads` threads (the reference for the basis pass's rate).
+double stream_copy_gbps(int threads) {
+    const size_t n = (256u << 20) / sizeof(float);
+    std::vector<float> a(n, 1.0f), b(n, 0.0f);
+    double best = 0;
+    for (int rep = 0; rep < 5; ++rep) {
+        const auto t0 = Clock::now();
+        std::vector<std::thread> pool;
+        for (int t = 0; t < threads; ++t)
+            pool.emplace_back([&, t] {
+                const size_t lo = n * t / threads, hi = n * (t + 1) / threads;
+                std::memcpy(b.data() + lo, a.data() + lo, (hi - lo) * sizeof(float));
+            });
+        for (auto& th : pool) th.join();
+        const double s = ms_since(t0) / 1000;
+        best = std::max(best, 2.0 * n * sizeof(float) / s / 1e9);
+        a[rep] = b[n - 1 - rep];  // keep the copies observable
+    }
+    return best;
+}
 
 struct Paper {
     int tets, modes;
@@ -64,6 +102,7 @@ struct Timing {
 struct BenchRow {
     std::string name, path;
     int nodes = 0, tets = 0, modes = 0, render_vertices = 0;
+    double basis_bytes = 0;  ///< the CPU pass's float basis (one stream of it)
     double bake_s = 0;
     Timing cpu, vk;
     std::string error;
@@ -74,14 +113,20 @@ Timing time_frames(const ModelPtr& model, std::unique_ptr<ReconstructionBackend>
     WorldDesc wd;
     wd.gravity = {0, -9.81, 0};
     wd.threads = a.threads;
+    // The paper's table has no contact: instances stand side by side on a grid, apart, and
+    // body-body contact is off (it would only test their swept boxes for overlap).
+    wd.contact.body_body = false;
     World world(wd);
     t.device = backend->name();
     world.set_backend(std::move(backend));
     std::vector<BodyId> bodies;
     std::mt19937_64 rng(1234);  // fixed: every run times the same states
     std::normal_distribution<double> nd(0, 1);
+    const int side = static_cast<int>(std::ceil(std::sqrt(static_cast<double>(a.instances))));
     for (int i = 0; i < a.instances; ++i) {
-        auto body = world.create_body(model, BodyDesc{});
+        BodyDesc d;
+        d.transform.translation() = 1.5 * model->bbox_diagonal * Eigen::Vector3d(i % side, 0, i / side);
+        auto body = world.create_body(model, d);
         if (!body) {
             t.why = body.message();
             return t;
@@ -263,7 +308,10 @@ int run_bench(const BenchArgs& a) {
         row.modes = shared->total_modes;
         if (want_cpu) {
             std::cerr << "[bench] " << row.name << ": cpu ...\n";
-            row.cpu = time_frames(shared, make_cpu_backend(a.threads), a);
+            auto be = make_cpu_backend(a.threads);
+            if (a.no_fuse) be = std::make_unique<NoFuse>(std::move(be));
+            row.cpu = time_frames(shared, std::move(be), a);
+            for (const auto& R : shared->regions) row.basis_bytes += static_cast<double>(R.basis_f.size()) * sizeof(float);
         }
 #ifdef HM_HAS_VULKAN
         if (want_vk && vk_unavailable.empty()) {
@@ -284,6 +332,11 @@ int run_bench(const BenchArgs& a) {
         rows.push_back(row);
     }
 
+    double stream = 0;
+    if (a.stream) {
+        stream = stream_copy_gbps(a.threads);
+        std::cout << "# STREAM-like copy bandwidth, " << a.threads << " thread(s): " << f2(stream, 1) << " GB/s\n";
+    }
     // ---- table ----
     std::cout << "# bench: frame = World::step (reduced solve + constraints) + World::render_vertices (render mesh "
                  "with normals, read back to the host); dt 1/60 s, gravity, E 1e6 nu 0.45 rho 1000, anchored on the lowest "
@@ -323,6 +376,8 @@ int run_bench(const BenchArgs& a) {
         j["threads"] = a.threads;
         j["instances"] = a.instances;
         j["cpu_simd"] = cpu_vector_path();
+        j["fused"] = !a.no_fuse;
+        if (stream > 0) j["stream_copy_gb_per_s"] = stream;
         if (!vk_unavailable.empty()) j["vulkan_unavailable"] = vk_unavailable;
         j["rows"] = nlohmann::json::array();
         for (const auto& r : rows) {
@@ -337,6 +392,10 @@ int run_bench(const BenchArgs& a) {
             x["instances"] = a.instances;
             x["bake_seconds"] = r.bake_s;
             if (r.cpu.ok) x["cpu_body_frames_per_s"] = r.cpu.fps * a.instances;
+            x["basis_mb"] = r.basis_bytes / 1e6;
+            // basis streams per frame: 1 fused (the render pass projects), 2 when the step makes its own
+            if (r.cpu.ok && r.cpu.frame_ms > 0)
+                x["cpu_basis_gb_per_s"] = r.basis_bytes * (a.no_fuse ? 2 : 1) / (r.cpu.frame_ms * 1e6);
             auto tj = [](const Timing& t) {
                 nlohmann::json o;
                 o["ok"] = t.ok;
@@ -389,6 +448,8 @@ void add_bench(CLI::App& app, int& rc) {
     c->add_option("--threads", a->threads, "world and CPU backend threads (default 1)");
     c->add_option("--instances", a->instances, "bodies of each model in one world, all stepped and rendered per frame (default 1)");
     c->add_flag("--validation", a->validation, "Vulkan validation layers on");
+    c->add_flag("--no-fuse", a->no_fuse, "CPU: the step makes its own basis pass (hide the render pass's fused projection)");
+    c->add_flag("--stream", a->stream, "also measure the machine's copy bandwidth (STREAM-like, 256 MiB)");
     c->callback([a, &rc] { rc = run_bench(*a); });
     add_tradeoff(app, rc);
     add_autobake(app, rc);
