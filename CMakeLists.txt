@@ -45,7 +45,7 @@ add_library(hybridmodal ${HM_CORE_SOURCES})
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   # the fused basis pass (modal_pass.cpp): multiply-adds contract to FMA in its AVX2/AVX-512 paths
   set_source_files_properties(src/backend/cpu/modal_pass.cpp PROPERTIES COMPILE_OPTIONS
-    "-ffp-contract=fast;$<$<CXX_COMPILER_ID:GNU>:-Wno-psabi>")  # psabi: vector values inside always-inlined helpers
+    "-ffp-contract=fast;-Wno-psabi")  # psabi: vector values only cross always-inlined helpers
 endif()
 add_library(hybridmodal::hybridmodal ALIAS hybridmodal)
 target_include_directories(hybridmodal

@@ -25,9 +25,15 @@ constexpr S series_switch() {
 }
 
 /// The Taylor branches of a, b, c below as polynomials in t2 = t^2, with coefficients of
-/// precision S; T may be S or a vector of S (the CPU batch pass evaluates many nodes at once).
+/// precision S; T may be S or a vector of S (the CPU batch pass evaluates many nodes at once;
+/// always inlined there, so a vector argument never crosses a function compiled for another ISA).
+#if defined(__GNUC__)
+#define HM_WARP_SERIES inline __attribute__((always_inline))
+#else
+#define HM_WARP_SERIES inline
+#endif
 template <class S, class T>
-T series_a(T t2) {  // sum_n (-1)^n t^(2n) / (2n+2)!
+HM_WARP_SERIES T series_a(T t2) {  // sum_n (-1)^n t^(2n) / (2n+2)!
     return S(1) / S(2) -
            t2 * (S(1) / S(24) -
                  t2 * (S(1) / S(720) -
@@ -35,7 +41,7 @@ T series_a(T t2) {  // sum_n (-1)^n t^(2n) / (2n+2)!
                              t2 * (S(1) / S(3628800) - t2 * (S(1) / S(479001600) - t2 / S(87178291200.0))))));
 }
 template <class S, class T>
-T series_b(T t2) {  // sum_n (-1)^n t^(2n) / (2n+3)!
+HM_WARP_SERIES T series_b(T t2) {  // sum_n (-1)^n t^(2n) / (2n+3)!
     return S(1) / S(6) -
            t2 * (S(1) / S(120) -
                  t2 * (S(1) / S(5040) -
@@ -43,7 +49,7 @@ T series_b(T t2) {  // sum_n (-1)^n t^(2n) / (2n+3)!
                              t2 * (S(1) / S(39916800) - t2 * (S(1) / S(6227020800.0) - t2 / S(1307674368000.0))))));
 }
 template <class S, class T>
-T series_c(T t2) {  // sum_n (-1)^n t^(2n) / (2n+1)!
+HM_WARP_SERIES T series_c(T t2) {  // sum_n (-1)^n t^(2n) / (2n+1)!
     return S(1) -
            t2 * (S(1) / S(6) -
                  t2 * (S(1) / S(120) -
