@@ -146,12 +146,26 @@ TEST_CASE("cli: bake a bare mesh with anchor boxes; hybrid scene simulate report
     const auto j = nlohmann::json::parse(i.out);
     CHECK(j["regions"][0]["rigid_modes"] == 0);
     CHECK(j["regions"][0]["anchored_nodes"] == 17 + 18);
-    auto s = run_tool("simulate " + std::string(HM_SCENE_DIR) + "/bar_hybrid.json --frames 20 --integrator newmark");
+    auto s = run_tool("simulate " + std::string(HM_SCENE_DIR) + "/bar_hybrid.json --frames 20 --integrator newmark --frame-stats every");
     REQUIRE_MESSAGE(s.status == 0, s.out);
     const auto sj = nlohmann::json::parse(s.out.substr(s.out.find('{')));
     CHECK(sj["integrator"] == "newmark");
+    CHECK(sj["frame_stats"] == "every");
     CHECK(sj["max_rigid_distortion"].get<double>() < 1e-6);
     CHECK(sj["max_boundary_deviation"].get<double>() < 0.05);
+    // The default takes the figures at the recorded frames and the last only: the same run
+    // (bit for bit: statistics do not touch the state), maxima over fewer frames.
+    auto r = run_tool("simulate " + std::string(HM_SCENE_DIR) + "/bar_hybrid.json --frames 20 --integrator newmark");
+    REQUIRE_MESSAGE(r.status == 0, r.out);
+    const auto rj = nlohmann::json::parse(r.out.substr(r.out.find('{')));
+    CHECK(rj["frame_stats"] == "recorded");
+    CHECK(rj["final_energy"]["total"].get<double>() == sj["final_energy"]["total"].get<double>());
+    CHECK(rj["max_boundary_deviation"].get<double>() <= sj["max_boundary_deviation"].get<double>());
+    CHECK(rj["max_modal_rotation"].get<double>() <= sj["max_modal_rotation"].get<double>());
+    CHECK(rj["max_modal_rotation"].get<double>() > 0);
+    CHECK(rj.contains("loop_ms_per_frame"));
+    CHECK(rj.contains("loop_overhead"));
+    CHECK(run_tool("simulate " + std::string(HM_SCENE_DIR) + "/bar_hybrid.json --frames 2 --frame-stats sometimes").status == 2);
 }
 
 TEST_CASE("cli: errors exit non-zero with a message, never a signal") {

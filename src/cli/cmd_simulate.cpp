@@ -24,7 +24,7 @@ namespace hm::cli {
 namespace {
 
 struct SimArgs {
-    std::string scene, model, out, obj_dir, integrator, backend = "cpu", rigid_kinematics;
+    std::string scene, model, out, obj_dir, integrator, backend = "cpu", rigid_kinematics, frame_stats = "recorded";
     int frames = 100, every = 0;
     double dt = 0;
     bool no_warp = false;
@@ -165,8 +165,18 @@ int run_simulate(const SimArgs& a) {
         traj["frames"].push_back(std::move(f));
         return Status::ok();
     };
+    auto write_frame_obj = [&](int frame) {
+        char name[64];
+        std::snprintf(name, sizeof name, "frame_%05d.obj", frame);
+        const std::string path = (std::filesystem::path(a.obj_dir) / name).string();
+        if (write_obj(path, hv, m)) return true;
+        std::cerr << "hybridmodal simulate: cannot write " << path << "\n";
+        return false;
+    };
+    const auto loop0 = std::chrono::steady_clock::now();
     for (int frame = 1; frame <= a.frames; ++frame) {
         const double t1 = frame * sim.dt;
+        const bool recorded = !a.out.empty() && ((a.every > 0 && frame % a.every == 0) || frame == a.frames);
         actions.apply(world, *body, frame, sim.dt);
         const auto c0 = std::chrono::steady_clock::now();
         if (auto st = world.step(sim.dt); !st) {
@@ -183,6 +193,12 @@ int run_simulate(const SimArgs& a) {
         const auto c2 = std::chrono::steady_clock::now();
         step_ms.push_back(std::chrono::duration<double, std::milli>(c1 - c0).count());
         frame_ms.push_back(std::chrono::duration<double, std::milli>(c2 - c0).count());
+        // Per-frame figures: World::stats reconstructs every node in double, a pass of its own;
+        // by default (--frame-stats recorded) only the recorded frames and the last one pay for it.
+        if (a.frame_stats == "recorded" && !recorded && frame != a.frames) {
+            if (!a.obj_dir.empty() && !write_frame_obj(frame)) return 1;
+            continue;
+        }
         const auto s = world.stats(*body);
         if (!s) {
             std::cerr << "hybridmodal simulate: frame " << frame << ": " << s.message() << "\n";
@@ -204,21 +220,14 @@ int run_simulate(const SimArgs& a) {
         if (s->large_twist && !warned_twist++)
             std::cerr << "hybridmodal simulate: warning: frame " << frame << ": modal rotation " << s->max_modal_rotation
                       << " rad exceeds pi/2; modal warping is inaccurate for twists this large\n";
-        if (!a.out.empty() && ((a.every > 0 && frame % a.every == 0) || frame == a.frames))
+        if (recorded)
             if (auto st = record(frame, t1); !st) {
                 std::cerr << "hybridmodal simulate: frame " << frame << ": " << st.message() << "\n";
                 return 1;
             }
-        if (!a.obj_dir.empty()) {
-            char name[64];
-            std::snprintf(name, sizeof name, "frame_%05d.obj", frame);
-            const std::string path = (std::filesystem::path(a.obj_dir) / name).string();
-            if (!write_obj(path, hv, m)) {
-                std::cerr << "hybridmodal simulate: cannot write " << path << "\n";
-                return 1;
-            }
-        }
+        if (!a.obj_dir.empty() && !write_frame_obj(frame)) return 1;
     }
+    const double loop_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - loop0).count();
     auto summary = [](std::vector<double> v) {
         std::sort(v.begin(), v.end());
         double mean = 0;
@@ -241,6 +250,16 @@ int run_simulate(const SimArgs& a) {
     out["warping"] = sim.warping;
     out["step_ms"] = summary(step_ms);
     out["frame_ms"] = summary(frame_ms);
+    // What simulate's own bookkeeping adds to the engine frame (step + render): the loop's wall
+    // time per frame against the mean frame (recording --out frames and OBJ files included).
+    out["frame_stats"] = a.frame_stats;
+    out["loop_ms_per_frame"] = loop_ms / a.frames;
+    {
+        double mean = 0;
+        for (double x : frame_ms) mean += x;
+        mean /= static_cast<double>(frame_ms.size());
+        out["loop_overhead"] = mean > 0 ? loop_ms / a.frames / mean - 1.0 : 0.0;
+    }
     out["max_boundary_deviation"] = m.bbox_diagonal > 0 ? max_dev / m.bbox_diagonal : max_dev;
     out["max_rigid_distortion"] = max_distortion;
     out["max_constraint_residual"] = max_residual;
@@ -333,6 +352,11 @@ void add_simulate(CLI::App& app, int& rc) {
     c->add_option("--every", a->every, "also record every Nth frame in --out");
     c->add_option("--obj-dir", a->obj_dir, "write the render mesh per frame as OBJ");
     c->add_option("--backend", a->backend, "reconstruction backend: cpu | vulkan");
+    c->add_option("--frame-stats", a->frame_stats,
+                  "recorded (default: the run's maxima over the --every frames and the last; the loop costs what "
+                  "the engine frame costs) | every (maxima over every frame: World::stats each frame, a double "
+                  "reconstruction of its own)")
+        ->check(CLI::IsMember({"every", "recorded"}));
     c->callback([a, &rc] { rc = run_simulate(*a); });
 }
 
