@@ -136,7 +136,7 @@ TEST_CASE("modal pass: 1 or 2 threads give bit-identical results, for one body a
     const auto mp = hmtest::share(bake(hmtest::box_mesh(18, 7, 7, 1.0, 0.3, 0.3), nullptr, hmtest::one_region_scene(1e5, 0.4, 1000, 40)));
     const Model& m = *mp;
     // large enough that 2 threads really split a single body (nodes x stride above the pass's threshold)
-    REQUIRE(static_cast<double>(m.regions[0].local_nodes()) * m.regions[0].basis_stride * 9 >= 4e5);
+    REQUIRE(static_cast<double>(m.regions[0].local_nodes()) * m.regions[0].basis_stride * 9 >= 2e5);
     for (int nb : {1, 2, 37}) {  // one body; a pair (per-body path); a batch of 37 (groups of lanes, padded)
         CAPTURE(nb);
         std::vector<Eigen::VectorXd> qs;

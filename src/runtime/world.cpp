@@ -5,6 +5,7 @@
 #include <cmath>
 #include <thread>
 
+#include "backend/cpu/worker_pool.hpp"
 #include "hybridmodal/cpu_backend.hpp"
 #include "hybridmodal/warping.hpp"
 #include "runtime/contact_solve.hpp"
@@ -39,7 +40,15 @@ struct World::Impl {
         auto& s = colliders[id.index - 1];
         return (s.c && s.generation == id.generation) ? &*s.c : nullptr;
     }
-    std::unique_ptr<ReconstructionBackend> backend = make_cpu_backend(1);
+    // Without the engine's parallel_for: one persistent pool for the steps and the default
+    // backend (declared before the backend, which may use it, so it is destroyed after it).
+    std::unique_ptr<cpu::WorkerPool> pool;
+    ParallelFor pool_pf;
+    std::unique_ptr<ReconstructionBackend> backend;
+    /// The task system: the engine's, else the pool's (null: serial).
+    [[nodiscard]] const ParallelFor* tasks() const {
+        return desc.parallel_for ? &desc.parallel_for : (pool ? &pool_pf : nullptr);
+    }
 
     rt::Body* get(BodyId id) {
         if (id.index == 0 || id.index > bodies.size()) return nullptr;
@@ -140,7 +149,11 @@ Status check_movable(const Model& m) {
 
 World::World(const WorldDesc& desc) : impl_(std::make_unique<Impl>()) {
     impl_->desc = desc;
-    impl_->backend = make_cpu_backend(std::max(1, desc.threads), desc.parallel_for);
+    if (!desc.parallel_for && desc.threads > 1) {
+        impl_->pool = std::make_unique<cpu::WorkerPool>(desc.threads);
+        impl_->pool_pf = impl_->pool->as_parallel_for();
+    }
+    impl_->backend = make_cpu_backend(std::max(1, desc.threads), impl_->tasks() ? *impl_->tasks() : ParallelFor{});
 }
 World::~World() = default;
 World::World(World&&) noexcept = default;
@@ -422,8 +435,8 @@ Status World::step(double dt) {
     std::vector<rt::StepWork> works(n);
     const auto g = impl_->desc.gravity;
     auto for_all = [&](const std::function<void(int, int)>& run) {
-        if (impl_->desc.parallel_for) {
-            impl_->desc.parallel_for(n, run);
+        if (const ParallelFor* pf = impl_->tasks()) {
+            (*pf)(n, run);
         } else if (impl_->desc.threads > 1 && n > 1) {
             const int T = std::min(impl_->desc.threads, n);
             std::vector<std::thread> pool;
@@ -447,9 +460,7 @@ Status World::step(double dt) {
         std::vector<const rt::Manip*> manips;
         for (uint32_t c : list[i]->constraints) manips.push_back(&*impl_->constraints[c].c);
         // One body: its own basis pass may use the world's threads (else bodies run in parallel).
-        works[i].pass = n == 1 ? rt::PassContext{std::max(1, impl_->desc.threads),
-                                                  impl_->desc.parallel_for ? &impl_->desc.parallel_for : nullptr}
-                               : rt::PassContext{};
+        works[i].pass = n == 1 ? rt::PassContext{std::max(1, impl_->desc.threads), impl_->tasks()} : rt::PassContext{};
         results[i] = rt::plan_step(*list[i], manips, g, dt, works[i]);
         list[i]->forces.clear();
     };

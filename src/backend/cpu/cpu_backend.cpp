@@ -1,11 +1,13 @@
 // CPU reconstruction backend: the reference every other backend is tested against.
 #include <Eigen/Dense>
 #include <algorithm>
+#include <functional>
 #include <thread>
 
 #include "hybridmodal/cpu_backend.hpp"
 #include "hybridmodal/warping.hpp"
 #include "backend/cpu/modal_pass.hpp"
+#include "backend/cpu/worker_pool.hpp"
 
 namespace hm {
 
@@ -64,7 +66,12 @@ Eigen::Vector3d direct_vertex(const Model& model, const EmbeddedVertex& ev, cons
 
 class CpuBackend final : public ReconstructionBackend {
 public:
-    CpuBackend(int threads, ParallelFor pf) : threads_(std::max(1, threads)), pf_(std::move(pf)) {}
+    CpuBackend(int threads, ParallelFor pf) : threads_(std::max(1, threads)), pf_(std::move(pf)) {
+        if (!pf_ && threads_ > 1) {  // no engine task system: a persistent pool (no thread start per frame)
+            pool_ = std::make_unique<cpu::WorkerPool>(threads_);
+            pf_ = pool_->as_parallel_for();
+        }
+    }
     [[nodiscard]] std::string name() const override { return "cpu"; }
     [[nodiscard]] bool supports_projection() const override { return true; }
 
@@ -113,9 +120,14 @@ public:
             }
         }
         // 2. Per body: gather the vertices, transform, normals (bodies split over the threads).
+        const bool render = batch.target == ReconstructTarget::Render;
+        const Adjacency& adj = adjacency(m, render);
+        // One large body: its vertices (and triangles) are split over the threads as well.
+        const int inner = (nb == 1 && nv >= 12000) ? threads_ : 1;  // measured: below, the wake-ups cost more than they save
         auto work = [&](int b0, int b1) {
-            std::vector<double> pos;
-            for (int b = b0; b < b1; ++b) body(m, batch, b, o, direct ? nullptr : copies_.data() + nc * b, pos);
+            std::vector<double> pos, face;
+            for (int b = b0; b < b1; ++b)
+                body(m, batch, b, o, direct ? nullptr : copies_.data() + nc * b, adj, inner, pos, face);
         };
         if (pf_ && nb > 1) {
             pf_(nb, work);
@@ -135,8 +147,47 @@ public:
     }
 
 private:
+    // Each render (or tet-boundary) vertex's triangles, ascending: the normals sum them in the
+    // order a serial loop over the triangles would, for any split over threads.
+    struct Adjacency {
+        std::vector<int32_t> off, tri;
+    };
+    const Adjacency& adjacency(const Model& m, bool render) {
+        const uint64_t key = (m.instance_id << 1) | (render ? 1u : 0u);
+        for (const auto& [k, a] : adj_)
+            if (k == key) return a;
+        const auto& tris = render ? m.render.triangles : m.boundary_triangles;
+        const size_t nv = render ? m.render.embedding.size() : m.node_embedding.size();
+        Adjacency a;
+        a.off.assign(nv + 1, 0);
+        for (const auto& t : tris)
+            for (int c = 0; c < 3; ++c) ++a.off[t[c] + 1];
+        for (size_t v = 0; v < nv; ++v) a.off[v + 1] += a.off[v];
+        a.tri.resize(a.off[nv]);
+        std::vector<int32_t> cur(a.off.begin(), a.off.end() - 1);
+        for (size_t t = 0; t < tris.size(); ++t)
+            for (int c = 0; c < 3; ++c) a.tri[cur[tris[t][c]]++] = static_cast<int32_t>(t);
+        if (adj_.size() >= 8) adj_.erase(adj_.begin());  // a few models at a time
+        adj_.emplace_back(key, std::move(a));
+        return adj_.back().second;
+    }
+
+    // fn(begin, end) over [0, count) on `threads` workers (the engine's parallel_for when given).
+    void split(int count, int threads, const std::function<void(int, int)>& fn) {
+        if (threads <= 1 || count < 2) return fn(0, count);
+        if (pf_) return pf_(count, fn);
+        std::vector<std::thread> pool;
+        const int per = (count + threads - 1) / threads;
+        for (int t = 1; t < threads; ++t) {
+            const int a = t * per, e = std::min(count, a + per);
+            if (a < e) pool.emplace_back(fn, a, e);
+        }
+        fn(0, std::min(count, per));
+        for (auto& th : pool) th.join();
+    }
+
     void body(const Model& m, const ReconstructBatch& batch, int b, HostVertices& o, const float* copies,
-              std::vector<double>& pos) {
+              const Adjacency& adj, int inner, std::vector<double>& pos, std::vector<double>& face) {
         const double* q = batch.q + static_cast<size_t>(b) * m.total_modes;
         const bool warping = batch.warping ? batch.warping[b] != 0 : true;
         Eigen::Matrix3d Rw = Eigen::Matrix3d::Identity();
@@ -150,45 +201,53 @@ private:
         const auto& emb = render ? m.render.embedding : m.node_embedding;
         const int nv = static_cast<int>(emb.size());
         pos.resize(3 * static_cast<size_t>(nv));
-        if (!copies) {
-            for (int v = 0; v < nv; ++v) {
-                const Eigen::Vector3d x = direct_vertex(m, emb[v], q, warping);
-                pos[3 * v] = x.x(), pos[3 * v + 1] = x.y(), pos[3 * v + 2] = x.z();
-            }
-        } else {
-            for (int v = 0; v < nv; ++v) {
-                Eigen::Vector3d x = Eigen::Vector3d::Zero();
-                for (int j = 0; j < 4; ++j)
-                    if (emb[v].weight[j] != 0)
-                        x += emb[v].weight[j] *
-                             (m.rest_positions[m.regions[m.copy_region[emb[v].copy[j]]].nodes[m.copy_local[emb[v].copy[j]]]] +
-                              Eigen::Map<const Eigen::Vector3f>(&copies[3 * emb[v].copy[j]]).cast<double>());
-                pos[3 * v] = x.x(), pos[3 * v + 1] = x.y(), pos[3 * v + 2] = x.z();
-            }
-        }
         float* P = o.positions.data() + 3 * static_cast<size_t>(nv) * b;
-        for (int v = 0; v < nv; ++v) {
-            const Eigen::Vector3d x = Rw * Eigen::Map<const Eigen::Vector3d>(&pos[3 * v]) + tw;
-            P[3 * v] = static_cast<float>(x.x()), P[3 * v + 1] = static_cast<float>(x.y()), P[3 * v + 2] = static_cast<float>(x.z());
-        }
+        // Model-space positions (kept for the normals), then world space into the output.
+        split(nv, inner, [&](int v0, int v1) {
+            for (int v = v0; v < v1; ++v) {
+                Eigen::Vector3d x = Eigen::Vector3d::Zero();
+                if (!copies) {
+                    x = direct_vertex(m, emb[v], q, warping);
+                } else {
+                    for (int j = 0; j < 4; ++j)
+                        if (emb[v].weight[j] != 0)
+                            x += emb[v].weight[j] *
+                                 (m.rest_positions[m.regions[m.copy_region[emb[v].copy[j]]].nodes[m.copy_local[emb[v].copy[j]]]] +
+                                  Eigen::Map<const Eigen::Vector3f>(&copies[3 * emb[v].copy[j]]).cast<double>());
+                }
+                pos[3 * v] = x.x(), pos[3 * v + 1] = x.y(), pos[3 * v + 2] = x.z();
+                const Eigen::Vector3d y = Rw * x + tw;
+                P[3 * v] = static_cast<float>(y.x()), P[3 * v + 1] = static_cast<float>(y.y()), P[3 * v + 2] = static_cast<float>(y.z());
+            }
+        });
         if (!batch.normals) return;
         // Area-weighted vertex normals from the deformed (model-space) triangles, then rotated.
         const auto& tris = render ? m.render.triangles : m.boundary_triangles;
-        std::vector<Eigen::Vector3d> acc(nv, Eigen::Vector3d::Zero());
-        for (const auto& t : tris) {
-            const Eigen::Map<const Eigen::Vector3d> a(&pos[3 * t[0]]), bb(&pos[3 * t[1]]), c(&pos[3 * t[2]]);
-            const Eigen::Vector3d n = (bb - a).cross(c - a);  // |n| = 2 area
-            acc[t[0]] += n, acc[t[1]] += n, acc[t[2]] += n;
-        }
+        const int nt = static_cast<int>(tris.size());
+        face.resize(3 * static_cast<size_t>(nt));
+        split(nt, inner, [&](int t0, int t1) {
+            for (int t = t0; t < t1; ++t) {
+                const auto& T = tris[t];
+                const Eigen::Map<const Eigen::Vector3d> a(&pos[3 * T[0]]), bb(&pos[3 * T[1]]), c(&pos[3 * T[2]]);
+                Eigen::Map<Eigen::Vector3d> f(&face[3 * static_cast<size_t>(t)]);
+                f = (bb - a).cross(c - a);  // |n| = 2 area
+            }
+        });
         float* N = o.normals.data() + 3 * static_cast<size_t>(nv) * b;
-        for (int v = 0; v < nv; ++v) {
-            const double len = acc[v].norm();
-            const Eigen::Vector3d n = len > 0 ? Eigen::Vector3d(Rw * (acc[v] / len)) : Eigen::Vector3d::Zero();
-            N[3 * v] = static_cast<float>(n.x()), N[3 * v + 1] = static_cast<float>(n.y()), N[3 * v + 2] = static_cast<float>(n.z());
-        }
+        split(nv, inner, [&](int v0, int v1) {
+            for (int v = v0; v < v1; ++v) {
+                Eigen::Vector3d acc = Eigen::Vector3d::Zero();
+                for (int32_t e = adj.off[v]; e < adj.off[v + 1]; ++e) acc += Eigen::Map<const Eigen::Vector3d>(&face[3 * static_cast<size_t>(adj.tri[e])]);
+                const double len = acc.norm();
+                const Eigen::Vector3d n = len > 0 ? Eigen::Vector3d(Rw * (acc / len)) : Eigen::Vector3d::Zero();
+                N[3 * v] = static_cast<float>(n.x()), N[3 * v + 1] = static_cast<float>(n.y()), N[3 * v + 2] = static_cast<float>(n.z());
+            }
+        });
     }
     int threads_;
+    std::unique_ptr<cpu::WorkerPool> pool_;  // before pf_'s users; pf_ may point into it
     ParallelFor pf_;
+    std::vector<std::pair<uint64_t, Adjacency>> adj_;
     std::vector<float> copies_;  // the last pass's node-copy displacements, bodies x 3 x total_copies
     // which single-body state copies_ holds (keyed by the model's instance id and q)
     uint64_t cache_id = 0;

@@ -326,9 +326,9 @@ void run_chunk(const ChunkArgs& a) {
 // fn(begin, end) over [0, items) on up to `threads` workers (or the engine's parallel_for).
 void parallel(int items, int threads, const ParallelFor* pf, const std::function<void(int, int)>& fn) {
     if (items <= 0) return;
-    if (pf && *pf && items > 1) return (*pf)(items, fn);
     const int T = std::min(threads, items);
     if (T <= 1) return fn(0, items);
+    if (pf && *pf) return (*pf)(items, fn);
     std::vector<std::thread> pool;
     const int per = (items + T - 1) / T;
     for (int t = 1; t < T; ++t) {
@@ -406,9 +406,9 @@ void modal_pass(const Model& m, PassBody* bodies, int count, int threads, const 
         for (int b = 0; b < count; ++b)
             for (int j = 0; j < k; ++j) qf[static_cast<size_t>(b) * s + j] = static_cast<float>(bodies[b].q[R.offset + j]);
         const int chunks = (n + kChunk - 1) / kChunk;
-        // Parallel work only when it pays for starting threads (~1e5 multiply-adds per thread start).
+        // Parallel work only when it pays for waking the workers (~1e5 multiply-adds).
         const double work = static_cast<double>(count) * n * s * 9.0;
-        const int T = (work < 4e5) ? 1 : threads;
+        const int T = (work < 2e5) ? 1 : threads;
         auto add_chunk = [&](const float* acc, int b) {  // proj += (double) acc, in chunk order
             if (!bodies[b].field || !bodies[b].projection) return;
             double* p = bodies[b].projection + R.offset;
