@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "backend/cpu/worker_pool.hpp"
+#include "test_util.hpp"
 
 using hm::cpu::WorkerPool;
 
@@ -51,4 +52,21 @@ TEST_CASE("worker pool: nested and concurrent calls run serially and stay correc
     other.join();
     CHECK(a.load() == 2000L * 10);
     CHECK(c.load() == 2000L * 10);
+}
+
+TEST_CASE("worker pool: absurd thread counts are clamped, never thrown at the engine") {
+    CHECK(WorkerPool(-3).threads() == 1);
+    CHECK(WorkerPool(100000).threads() <= WorkerPool::kMaxThreads);
+    const auto model = hmtest::share(hm::bake(hmtest::box_mesh(4, 1, 1, 1.0, 0.25, 0.25), nullptr, hmtest::one_region_scene(1e5, 0.4, 1000, 6)));
+    for (int threads : {-5, 0, 1, 100000}) {
+        CAPTURE(threads);
+        hm::WorldDesc wd;
+        wd.threads = threads;
+        hm::World w(wd);
+        auto b = w.create_body(model);
+        REQUIRE(b.is_ok());
+        CHECK(w.step(0.01).is_ok());
+        hm::HostVertices hv;
+        CHECK(w.render_vertices(*b, hv).is_ok());
+    }
 }

@@ -2,6 +2,7 @@
 // read-back. Every API call validates its arguments and leaves the world
 // unchanged on error.
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
 #include <thread>
 
@@ -149,11 +150,13 @@ Status check_movable(const Model& m) {
 
 World::World(const WorldDesc& desc) : impl_(std::make_unique<Impl>()) {
     impl_->desc = desc;
-    if (!desc.parallel_for && desc.threads > 1) {
-        impl_->pool = std::make_unique<cpu::WorkerPool>(desc.threads);
+    impl_->desc.threads = std::clamp(desc.threads, 1, cpu::WorkerPool::kMaxThreads);
+    if (!desc.parallel_for && impl_->desc.threads > 1) {
+        impl_->pool = std::make_unique<cpu::WorkerPool>(impl_->desc.threads);
+        impl_->desc.threads = impl_->pool->threads();
         impl_->pool_pf = impl_->pool->as_parallel_for();
     }
-    impl_->backend = make_cpu_backend(std::max(1, desc.threads), impl_->tasks() ? *impl_->tasks() : ParallelFor{});
+    impl_->backend = make_cpu_backend(impl_->desc.threads, impl_->tasks() ? *impl_->tasks() : ParallelFor{});
 }
 World::~World() = default;
 World::World(World&&) noexcept = default;

@@ -66,9 +66,10 @@ Eigen::Vector3d direct_vertex(const Model& model, const EmbeddedVertex& ev, cons
 
 class CpuBackend final : public ReconstructionBackend {
 public:
-    CpuBackend(int threads, ParallelFor pf) : threads_(std::max(1, threads)), pf_(std::move(pf)) {
+    CpuBackend(int threads, ParallelFor pf) : threads_(std::clamp(threads, 1, cpu::WorkerPool::kMaxThreads)), pf_(std::move(pf)) {
         if (!pf_ && threads_ > 1) {  // no engine task system: a persistent pool (no thread start per frame)
             pool_ = std::make_unique<cpu::WorkerPool>(threads_);
+            threads_ = pool_->threads();
             pf_ = pool_->as_parallel_for();
         }
     }

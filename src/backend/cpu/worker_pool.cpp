@@ -1,11 +1,19 @@
 #include "backend/cpu/worker_pool.hpp"
 
 #include <algorithm>
+#include <system_error>
 
 namespace hm::cpu {
 
 WorkerPool::WorkerPool(int threads) {
-    for (int i = 1; i < threads; ++i) workers_.emplace_back([this, i] { loop(i); });
+    threads = std::clamp(threads, 1, kMaxThreads);
+    for (int i = 1; i < threads; ++i) {
+        try {
+            workers_.emplace_back([this, i] { loop(i); });
+        } catch (const std::system_error&) {  // the system gives no more threads: use those it gave
+            break;
+        }
+    }
 }
 
 WorkerPool::~WorkerPool() {

@@ -15,7 +15,9 @@ namespace hm::cpu {
 
 class WorkerPool {
 public:
-    /// `threads` workers in all: the calling thread and threads - 1 pool threads.
+    /// `threads` workers in all (clamped to [1, kMaxThreads]): the calling thread and up to
+    /// threads - 1 pool threads (fewer if the system refuses to start more).
+    static constexpr int kMaxThreads = 256;
     explicit WorkerPool(int threads);
     ~WorkerPool();
     WorkerPool(const WorkerPool&) = delete;
