@@ -4,7 +4,6 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
-#include <thread>
 
 #include "backend/cpu/worker_pool.hpp"
 #include "hybridmodal/cpu_backend.hpp"
@@ -438,18 +437,9 @@ Status World::step(double dt) {
     std::vector<rt::StepWork> works(n);
     const auto g = impl_->desc.gravity;
     auto for_all = [&](const std::function<void(int, int)>& run) {
+        // tasks() is the engine's parallel_for or the world's pool whenever threads > 1
         if (const ParallelFor* pf = impl_->tasks()) {
             (*pf)(n, run);
-        } else if (impl_->desc.threads > 1 && n > 1) {
-            const int T = std::min(impl_->desc.threads, n);
-            std::vector<std::thread> pool;
-            const int per = (n + T - 1) / T;
-            for (int t = 1; t < T; ++t) {
-                const int b0 = t * per, b1 = std::min(n, b0 + per);
-                if (b0 < b1) pool.emplace_back(run, b0, b1);
-            }
-            run(0, std::min(n, per));
-            for (auto& th : pool) th.join();
         } else {
             run(0, n);
         }

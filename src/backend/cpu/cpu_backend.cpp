@@ -2,7 +2,6 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <functional>
-#include <thread>
 
 #include "hybridmodal/cpu_backend.hpp"
 #include "hybridmodal/warping.hpp"
@@ -130,17 +129,9 @@ public:
             for (int b = b0; b < b1; ++b)
                 body(m, batch, b, o, direct ? nullptr : copies_.data() + nc * b, adj, inner, pos, face);
         };
+        // pf_ is the engine's parallel_for or the backend's pool whenever threads_ > 1
         if (pf_ && nb > 1) {
             pf_(nb, work);
-        } else if (threads_ > 1 && nb > 1) {
-            std::vector<std::thread> pool;
-            const int per = (nb + threads_ - 1) / threads_;
-            for (int t = 1; t < threads_; ++t) {
-                const int b0 = t * per, b1 = std::min(nb, b0 + per);
-                if (b0 < b1) pool.emplace_back(work, b0, b1);
-            }
-            work(0, std::min(nb, per));
-            for (auto& th : pool) th.join();
         } else {
             work(0, nb);
         }
@@ -173,18 +164,10 @@ private:
         return adj_.back().second;
     }
 
-    // fn(begin, end) over [0, count) on `threads` workers (the engine's parallel_for when given).
+    // fn(begin, end) over [0, count): on the workers of pf_ when threads > 1, else serially.
     void split(int count, int threads, const std::function<void(int, int)>& fn) {
-        if (threads <= 1 || count < 2) return fn(0, count);
-        if (pf_) return pf_(count, fn);
-        std::vector<std::thread> pool;
-        const int per = (count + threads - 1) / threads;
-        for (int t = 1; t < threads; ++t) {
-            const int a = t * per, e = std::min(count, a + per);
-            if (a < e) pool.emplace_back(fn, a, e);
-        }
-        fn(0, std::min(count, per));
-        for (auto& th : pool) th.join();
+        if (threads <= 1 || count < 2 || !pf_) return fn(0, count);
+        pf_(count, fn);
     }
 
     void body(const Model& m, const ReconstructBatch& batch, int b, HostVertices& o, const float* copies,
