@@ -353,7 +353,10 @@ int main(int argc, char** argv) {
             for (int r = 0; r < (bodies >= 256 ? 2 : reps); ++r) {
                 q[0] += 1e-9;  // a new state every frame (defeats the CPU backend's same-q cache)
                 const auto t0 = Clock::now();
-                cpu->reconstruct(batch, &out);
+                if (auto st = cpu->reconstruct(batch, &out); !st) {
+                    std::fprintf(stderr, "bench_vulkan: cpu reconstruct: %s\n", st.message().c_str());
+                    return 1;
+                }
                 cpu_ms = std::min(cpu_ms, 1e3 * seconds_since(t0));
             }
             for (int layout : {1, 2})
@@ -381,8 +384,10 @@ int main(int argc, char** argv) {
                     for (int r = 0; r < reps; ++r) {
                         q[0] += 1e-9;
                         const auto t0 = Clock::now();
-                        vk.value()->reconstruct(batch, nullptr);
-                        vk.value()->wait_idle();
+                        if (auto st = vk.value()->reconstruct(batch, nullptr); !st || !(st = vk.value()->wait_idle())) {
+                            std::fprintf(stderr, "bench_vulkan: vulkan reconstruct: %s\n", st.message().c_str());
+                            return 1;
+                        }
                         s = std::min(s, seconds_since(t0));
                     }
                     const double verts = static_cast<double>(bodies) * m.render.rest.size();

@@ -189,20 +189,20 @@ TEST_CASE("the reported residual is the reconstructed miss: a linearisation that
             const Eigen::Matrix3d R = Eigen::AngleAxisd(0.6 * std::min(1.0, s / 20.0), Eigen::Vector3d::UnitX()).toRotationMatrix();
             for (size_t i = 0; i < nodes.size(); ++i) {
                 targets[i] = c + R * (m->rest_positions[nodes[i]] - c);
-                world.set_constraint_target(cs[i], targets[i]);
+                REQUIRE(world.set_constraint_target(cs[i], targets[i]).is_ok());
             }
             REQUIRE(world.step(0.01).is_ok());
         }
         Eigen::VectorXd q0, v0, q1, v1;
-        world.get_state(*body, q0, v0);
+        REQUIRE(world.get_state(*body, q0, v0).is_ok());
         const Eigen::Matrix3d R = Eigen::AngleAxisd(angle, axis).toRotationMatrix() *
                                   Eigen::AngleAxisd(0.6, Eigen::Vector3d::UnitX()).toRotationMatrix();
         for (size_t i = 0; i < nodes.size(); ++i) {
             targets[i] = c + R * (m->rest_positions[nodes[i]] - c);
-            world.set_constraint_target(cs[i], targets[i]);
+            REQUIRE(world.set_constraint_target(cs[i], targets[i]).is_ok());
         }
         REQUIRE(world.step(0.01).is_ok());
-        world.get_state(*body, q1, v1);
+        REQUIRE(world.get_state(*body, q1, v1).is_ok());
         miss = reconstructed_miss(world, *body, nodes, targets);
         reported = world.stats(*body)->constraint_residual;
         // The linearisation the pass used (about the predicted state qp = q0 + h v0, backward Euler),
@@ -257,7 +257,7 @@ TEST_CASE("one hard drag with small rotations: one pass per step, as before") {
     for (int s = 1; s <= steps; ++s) {
         const double t = s * 0.01;
         const Eigen::Vector3d target = X + Eigen::Vector3d(0, 0.1 * std::sin(2 * t), 0.05 * std::sin(3 * t));
-        world.set_constraint_target(*c, target);
+        REQUIRE(world.set_constraint_target(*c, target).is_ok());
         REQUIRE(world.step(0.01).is_ok());
         const auto st = world.stats(*body);
         // From rest the first step has no velocity to predict with; after it, one pass.
@@ -322,7 +322,7 @@ TEST_CASE("create_body refuses a model that cannot move, says what and where, an
         REQUIRE(world.step(0.01).is_ok());
     }
     Eigen::VectorXd q0, v0;
-    world.get_state(*keep, q0, v0);
+    REQUIRE(world.get_state(*keep, q0, v0).is_ok());
 
     // 1. The boundary rows take every mode: 5 flesh modes + 6 block modes, 9 constrained nodes.
     //    (Attachment modes off: with them the flesh can follow the block, so it is not locked.)
@@ -392,7 +392,7 @@ TEST_CASE("create_body refuses a model that cannot move, says what and where, an
     // The world is as it was.
     CHECK(world.body_count() == 1);
     Eigen::VectorXd q1, v1;
-    world.get_state(*keep, q1, v1);
+    REQUIRE(world.get_state(*keep, q1, v1).is_ok());
     CHECK(q1 == q0);
     CHECK(v1 == v0);
 }
@@ -435,7 +435,7 @@ TEST_CASE("a fully anchored rigid block is static: no NaN, the flesh moves, a dr
     REQUIRE(world.add_position_constraint(*body, held, m->rest_positions[held] + Eigen::Vector3d(0, 0.1, 0)).is_ok());
     for (int i = 0; i < 100; ++i) REQUIRE(world.step(0.01).is_ok());
     Eigen::VectorXd q, v;
-    world.get_state(*body, q, v);
+    REQUIRE(world.get_state(*body, q, v).is_ok());
     const auto st2 = world.stats(*body);
     MESSAGE("drag on a held interface node: |v| " << v.norm() << ", boundary deviation " << st2->boundary_deviation
                                                   << " m, residual " << st2->constraint_residual << " m, free DOFs "

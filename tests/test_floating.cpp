@@ -63,13 +63,13 @@ TEST_CASE("free fall from any orientation: the centre of mass accelerates at g, 
                 REQUIRE(body.is_ok());
                 const double h = 0.01;
                 std::vector<Eigen::Vector3d> x, x0;
-                world.node_positions(*body, x0);
+                REQUIRE(world.node_positions(*body, x0).is_ok());
                 std::vector<Eigen::Vector3d> c;
                 c.push_back(com(*model, x0));
                 double max_elastic = 0, worst_acc = 0, worst_shape = 0;
                 for (int step = 0; step < 100; ++step) {
                     REQUIRE(world.step(h).is_ok());
-                    world.node_positions(*body, x);
+                    REQUIRE(world.node_positions(*body, x).is_ok());
                     c.push_back(com(*model, x));
                     max_elastic = std::max(max_elastic, world.stats(*body)->elastic_energy);
                     // shape: pairwise distance to node 0 unchanged
@@ -235,7 +235,7 @@ TEST_CASE("a thrown, spinning hybrid body follows the full-space co-rotational r
         for (int i = 0; i < n; ++i) f.segment<3>(3 * i) = mass[i] * g;
         REQUIRE(ref->step(h, f).is_ok());
         REQUIRE(world.step(h).is_ok());
-        world.node_positions(*body, ours);
+        REQUIRE(world.node_positions(*body, ours).is_ok());
         const auto theirs = ref->node_positions();
         Eigen::Vector3d ca = Eigen::Vector3d::Zero(), cb = Eigen::Vector3d::Zero();
         for (int i = 0; i < n; ++i) ca += mass[i] * ours[i], cb += mass[i] * theirs[i];

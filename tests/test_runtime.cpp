@@ -138,7 +138,7 @@ TEST_CASE("fortified boundary: constrained interface nodes agree exactly over a 
         REQUIRE(world.set_constraint_target(*oc, Eigen::Vector3d(std::min(1.0, t) * M_PI, 0, 0)).is_ok());
         REQUIRE(world.step(0.005).is_ok());
         Eigen::VectorXd q, v;
-        world.get_state(*body, q, v);
+        REQUIRE(world.get_state(*body, q, v).is_ok());
         std::vector<double> cp;
         reconstruct_copies(*model, q.data(), true, cp);
         for (int c : I.constrained) {
@@ -165,7 +165,7 @@ TEST_CASE("hybrid bar2, 50 modes: boundary deviation stays within 0.5% of the mo
     double worst = 0;
     for (int step = 1; step <= 10000; ++step) {
         const double t = step / 60.0;
-        world.set_constraint_target(*oc, Eigen::Vector3d(0.8 * std::sin(t), 0.3 * std::sin(0.7 * t), 0));
+        REQUIRE(world.set_constraint_target(*oc, Eigen::Vector3d(0.8 * std::sin(t), 0.3 * std::sin(0.7 * t), 0)).is_ok());
         REQUIRE(world.step(1.0 / 60).is_ok());
         if (step % 10 == 0) worst = std::max(worst, world.stats(*body)->boundary_deviation);
     }
@@ -238,7 +238,7 @@ TEST_CASE("position constraints: a hard drag reaches its target; soft pulls towa
     REQUIRE(c.is_ok());
     std::vector<Eigen::Vector3d> x;
     for (int i = 0; i < 200; ++i) REQUIRE(world.step(0.01).is_ok());
-    world.node_positions(*body, x);
+    REQUIRE(world.node_positions(*body, x).is_ok());
     const double err = (x[tip] - target).norm();
     const double res = world.stats(*body)->constraint_residual;
     // The hard rows are iterated until the reconstructed node misses its target by at most
@@ -278,7 +278,7 @@ TEST_CASE("conflicting and excess constraints give a least-squares answer, never
     CHECK(std::isfinite(st->constraint_residual));
     CHECK(st->constraint_residual > 0.1);  // the conflict is reported
     std::vector<Eigen::Vector3d> x;
-    world.node_positions(*body, x);
+    REQUIRE(world.node_positions(*body, x).is_ok());
     for (const auto& p : x) CHECK(p.allFinite());
 }
 
@@ -292,11 +292,12 @@ TEST_CASE("extremes stay finite and sensible") {
         auto body = world.create_body(m, bd);
         REQUIRE(body.is_ok());
         for (int i = 0; i < steps; ++i) {
-            if (force != 0) world.add_node_force(*body, static_cast<int>(mesh.nodes.size()) - 1, Eigen::Vector3d(0, force, 0));
+            if (force != 0)
+                REQUIRE(world.add_node_force(*body, static_cast<int>(mesh.nodes.size()) - 1, Eigen::Vector3d(0, force, 0)).is_ok());
             REQUIRE(world.step(dt).is_ok());
         }
         std::vector<Eigen::Vector3d> x;
-        world.node_positions(*body, x);
+        REQUIRE(world.node_positions(*body, x).is_ok());
         for (const auto& p : x) REQUIRE(p.allFinite());
         auto st = world.stats(*body);
         REQUIRE(std::isfinite(st->kinetic_energy + st->elastic_energy));
@@ -341,7 +342,7 @@ TEST_CASE("extremes stay finite and sensible") {
             auto b = world.create_body(m);
             for (int i = 0; i < 50; ++i) REQUIRE(world.step(0.01).is_ok());
             std::vector<Eigen::Vector3d> x;
-            world.node_positions(*b, x);
+            REQUIRE(world.node_positions(*b, x).is_ok());
             for (const auto& p : x) CHECK(p.allFinite());
         }
     }
@@ -354,7 +355,7 @@ TEST_CASE("bad input: NaN/Inf, unknown handles, wrong sizes -> clear errors, wor
     auto body = world.create_body(m);
     REQUIRE(world.step(0.01).is_ok());
     Eigen::VectorXd q0, v0, q1, v1;
-    world.get_state(*body, q0, v0);
+    REQUIRE(world.get_state(*body, q0, v0).is_ok());
     const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
     auto e1 = world.add_node_force(*body, 0, Eigen::Vector3d(nan, 0, 0));
     CHECK(e1.message().find("non-finite force on node 0") != std::string::npos);
@@ -387,7 +388,7 @@ TEST_CASE("bad input: NaN/Inf, unknown handles, wrong sizes -> clear errors, wor
     }
     BodyId bogus{42, 7};
     CHECK(world.add_node_force(bogus, 0, Eigen::Vector3d::Zero()).message().find("unknown or destroyed body handle") != std::string::npos);
-    world.get_state(*body, q1, v1);
+    REQUIRE(world.get_state(*body, q1, v1).is_ok());
     CHECK(q1 == q0);
     CHECK(v1 == v0);
     // a destroyed handle is stale even when its slot is reused
@@ -417,13 +418,13 @@ TEST_CASE("parallel stepping gives the same result as serial stepping, and bodie
             ids.push_back(*w.create_body(m, bd));
         }
         for (int i = 0; i < 50; ++i) {
-            w.add_node_force(ids[2], 20, Eigen::Vector3d(0, 0, 1));
+            REQUIRE(w.add_node_force(ids[2], 20, Eigen::Vector3d(0, 0, 1)).is_ok());
             REQUIRE(w.step(0.01).is_ok());
         }
         std::vector<Eigen::VectorXd> out;
         for (auto id : ids) {
             Eigen::VectorXd q, v;
-            w.get_state(id, q, v);
+            REQUIRE(w.get_state(id, q, v).is_ok());
             out.push_back(q);
         }
         return out;

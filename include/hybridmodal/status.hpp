@@ -10,7 +10,9 @@ namespace hm {
 
 /// Outcome of an operation: ok, or an error with a one-line message that says
 /// what went wrong and where (file:line, element, key path, handle ...).
-class Status {
+/// [[nodiscard]]: a Status that is dropped is a failure nobody sees; where ignoring one is
+/// right, the call says so with (void) and a comment.
+class [[nodiscard]] Status {
 public:
     Status() = default;
     static Status ok() { return {}; }
@@ -29,9 +31,9 @@ private:
     std::string message_;
 };
 
-/// A value or an error message.
+/// A value or an error message ([[nodiscard]] like Status).
 template <class T>
-class Result {
+class [[nodiscard]] Result {
 public:
     Result(T value) : v_(std::move(value)) {}  // NOLINT(implicit)
     Result(Status error) : v_(std::move(error)) {}  // NOLINT(implicit); must be an error

@@ -177,7 +177,10 @@ int run_simulate(const SimArgs& a) {
     for (int frame = 1; frame <= a.frames; ++frame) {
         const double t1 = frame * sim.dt;
         const bool recorded = !a.out.empty() && ((a.every > 0 && frame % a.every == 0) || frame == a.frames);
-        actions.apply(world, *body, frame, sim.dt);
+        if (auto st = actions.apply(world, *body, frame, sim.dt); !st) {
+            std::cerr << "hybridmodal simulate: " << st.message() << "\n";
+            return 1;
+        }
         const auto c0 = std::chrono::steady_clock::now();
         if (auto st = world.step(sim.dt); !st) {
             std::cerr << "hybridmodal simulate: frame " << frame << ": " << st.message() << "\n";

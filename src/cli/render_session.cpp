@@ -125,7 +125,7 @@ Result<std::unique_ptr<RenderSession>> RenderSession::create(const RenderSession
         if (auto st = make_world(pre, pb, pa); !st) return st;
         driven = pa.driven_nodes(m);
         std::vector<Eigen::Vector3d> x;
-        pre.node_positions(pb[0], x);
+        if (auto st = pre.node_positions(pb[0], x); !st) return st;
         nlo.assign(x.size(), Eigen::Vector3f::Constant(1e30f));
         nhi.assign(x.size(), Eigen::Vector3f::Constant(-1e30f));
         auto sweep = [&](const std::vector<Eigen::Vector3d>& body0) {
@@ -133,10 +133,10 @@ Result<std::unique_ptr<RenderSession>> RenderSession::create(const RenderSession
         };
         sweep(x);
         for (int f = 1; f <= o.planned_frames; ++f) {
-            pa.apply(pre, pb[0], f, s->sim_.dt);
+            if (!pa.apply(pre, pb[0], f, s->sim_.dt)) break;  // the real run reports the failure
             if (!pre.step(s->sim_.dt)) break;  // the real run reports the failure
             for (const BodyId b : pb) {
-                pre.node_positions(b, x);
+                if (auto st = pre.node_positions(b, x); !st) return st;
                 for (const auto& p : x) grow(lo, hi, p);
                 if (b == pb[0]) sweep(x);
             }
@@ -216,7 +216,7 @@ Status RenderSession::reconstruct() {
 
 Status RenderSession::advance() {
     ++frame_;
-    actions_.apply(*world_, body_, frame_, sim_.dt);
+    if (auto st = actions_.apply(*world_, body_, frame_, sim_.dt); !st) return st;
     const auto t0 = Clock::now();
     if (auto st = world_->step(sim_.dt); !st) return Status::error("frame " + std::to_string(frame_) + ": " + st.message());
     step_ms.push_back(ms_since(t0));

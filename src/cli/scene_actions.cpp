@@ -116,16 +116,21 @@ Status SceneActions::attach(World& world, BodyId body, const Model& m, const Sce
     return Status::ok();
 }
 
-void SceneActions::apply(World& world, BodyId body, int frame, double dt) const {
+Status SceneActions::apply(World& world, BodyId body, int frame, double dt) const {
     const double t0 = (frame - 1) * dt, t1 = frame * dt;
-    for (const auto& l : live_) {
+    for (size_t i = 0; i < live_.size(); ++i) {
+        const auto& l = live_[i];
+        Status st;
         if (l.action.type == ActionDesc::Type::Force) {
             if (t0 >= l.action.start && t0 < l.action.end)
-                for (int n : l.nodes) world.add_node_force(body, n, l.action.force);
+                for (int n : l.nodes)
+                    if (st = world.add_node_force(body, n, l.action.force); !st) break;
         } else {
-            world.set_constraint_target(l.c, eval_keys(l.action.keys, t1));
+            st = world.set_constraint_target(l.c, eval_keys(l.action.keys, t1));
         }
+        if (!st) return Status::error("action " + std::to_string(i) + " at frame " + std::to_string(frame) + ": " + st.message());
     }
+    return Status::ok();
 }
 
 std::vector<int> SceneActions::driven_nodes(const Model& m) const {

@@ -49,8 +49,9 @@ public:
     /// Warnings (a force box without nodes) go to `warn` if given.
     Status attach(World& world, BodyId body, const Model& m, const SceneDesc& scene,
                   const std::function<void(const std::string&)>& warn = {});
-    /// Call before stepping from frame - 1 to frame (frame >= 1) with step dt.
-    void apply(World& world, BodyId body, int frame, double dt) const;
+    /// Call before stepping from frame - 1 to frame (frame >= 1) with step dt. An error (the
+    /// world refused a force or a target, e.g. a non-finite one) names the action.
+    Status apply(World& world, BodyId body, int frame, double dt) const;
     /// The input nodes the actions move directly (sorted, unique): every node of a region an
     /// orient action turns and the node a drag action holds. Force actions only load the body.
     [[nodiscard]] std::vector<int> driven_nodes(const Model& m) const;

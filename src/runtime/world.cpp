@@ -722,10 +722,17 @@ Result<std::vector<ConstraintId>> World::pin_nodes(BodyId id, const Box& box) {
     auto* b = impl_->get(id);
     if (!b) return Result<std::vector<ConstraintId>>::failure("pin_nodes: " + bad_body(id));
     std::vector<Eigen::Vector3d> x;
-    node_positions(id, x);
+    if (auto st = node_positions(id, x); !st) return st;
     std::vector<ConstraintId> out;
-    for (size_t i = 0; i < x.size(); ++i)
-        if (box.contains(b->model->rest_positions[i])) out.push_back(*add_position_constraint(id, static_cast<int>(i), x[i]));
+    for (size_t i = 0; i < x.size(); ++i) {
+        if (!box.contains(b->model->rest_positions[i])) continue;
+        auto c = add_position_constraint(id, static_cast<int>(i), x[i]);
+        if (!c) {  // e.g. a non-finite node position: undo the pins made so far
+            for (const ConstraintId done : out) (void)remove_constraint(done);  // valid handles: cannot fail
+            return Result<std::vector<ConstraintId>>::failure("pin_nodes: " + c.message());
+        }
+        out.push_back(*c);
+    }
     if (out.empty()) return Result<std::vector<ConstraintId>>::failure("pin_nodes: no node's rest position is inside the box");
     return out;
 }

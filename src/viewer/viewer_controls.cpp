@@ -25,11 +25,12 @@ void ViewerApp::handle_event(const InputEvent& e) {
                 case Mouse::Pan: camera.pan(dx, dy, h); break;
                 case Mouse::Drag:
                     if (auto p = ray_plane(camera.pixel_ray(e.x, e.y, w, h), drag_plane_point, drag_plane_normal))
-                        sim->move_drag(*p);
+                        if (auto st = sim->move_drag(*p); !st) flash("drag: " + st.message());
                     break;
                 case Mouse::Twist:
                     // pi per window width, about the view axis (dragging right turns it clockwise on screen).
-                    sim->set_twist(M_PI * (e.x - press_x) / std::max(1.0, w), camera.forward());
+                    if (auto st = sim->set_twist(M_PI * (e.x - press_x) / std::max(1.0, w), camera.forward()); !st)
+                        flash("twist: " + st.message());
                     break;
                 case Mouse::None: break;
             }
@@ -62,7 +63,10 @@ void ViewerApp::begin_mouse(int button, int mods, double x, double y) {
     if (button != GLFW_MOUSE_BUTTON_LEFT && button != GLFW_MOUSE_BUTTON_RIGHT) return;
     // Pick: the current tet-mesh boundary (node positions read back only now).
     std::vector<Eigen::Vector3d> x_nodes;
-    sim->world().node_positions(sim->body(), x_nodes);
+    if (auto st = sim->world().node_positions(sim->body(), x_nodes); !st) {
+        flash("pick: " + st.message());
+        return;
+    }
     const Ray ray = camera.pixel_ray(x, y, w, h);
     const auto hit = pick(*sim->model(), x_nodes, ray);
     if (button == GLFW_MOUSE_BUTTON_LEFT) {
@@ -104,9 +108,12 @@ void ViewerApp::begin_mouse(int button, int mods, double x, double y) {
 void ViewerApp::end_mouse() {
     if (mouse == Mouse::Drag && sim->dragging()) {
         std::vector<Eigen::Vector3d> x_nodes;
-        sim->world().node_positions(sim->body(), x_nodes);
-        drag_displacement = (x_nodes[sim->drag_node()] - drag_start).norm();
-        max_drag_displacement = std::max(max_drag_displacement, drag_displacement);
+        if (auto st = sim->world().node_positions(sim->body(), x_nodes); !st) {
+            flash("drag: " + st.message());
+        } else {
+            drag_displacement = (x_nodes[sim->drag_node()] - drag_start).norm();
+            max_drag_displacement = std::max(max_drag_displacement, drag_displacement);
+        }
     }
     if (mouse == Mouse::Twist && sim->twisting()) {
         // The angle the handle turned: |log(R_now R_start^T)|.
@@ -161,7 +168,10 @@ void ViewerApp::on_key(int key, int mods) {
             break;
         case GLFW_KEY_C: {
             std::vector<Eigen::Vector3d> x;
-            sim->world().node_positions(sim->body(), x);
+            if (auto st = sim->world().node_positions(sim->body(), x); !st) {
+                flash("frame: " + st.message());
+                break;
+            }
             Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e30), hi = Eigen::Vector3d::Constant(-1e30);
             for (const auto& p : x) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
             camera.frame_box(lo, hi);

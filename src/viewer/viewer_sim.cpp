@@ -142,7 +142,7 @@ Status ViewerSim::create_other_bodies(const std::vector<std::optional<FrameState
 
 void ViewerSim::destroy_other_bodies() {
     for (const BodyId b : others_)
-        if (world_.is_valid(b)) world_.destroy_body(b);
+        if (world_.is_valid(b)) (void)world_.destroy_body(b);  // valid (checked): cannot fail
     others_.clear();
 }
 
@@ -181,7 +181,7 @@ Status ViewerSim::start_actions() {
 
 void ViewerSim::stop_actions() {
     for (auto& l : live_)
-        if (!l.c.is_null() && world_.is_valid(l.c)) world_.remove_constraint(l.c);
+        if (!l.c.is_null() && world_.is_valid(l.c)) (void)world_.remove_constraint(l.c);  // valid: cannot fail
     live_.clear();
     actions_on_ = false;
 }
@@ -203,9 +203,10 @@ Status ViewerSim::step() {
         for (auto& l : live_) {
             if (l.a->type == ActionDesc::Type::Force) {
                 if (action_time_ >= l.a->start && action_time_ < l.a->end)
-                    for (int n : l.nodes) world_.add_node_force(body_, n, l.a->force);
-            } else {
-                world_.set_constraint_target(l.c, eval_keys(l.a->keys, t1));
+                    for (int n : l.nodes)
+                        if (auto st = world_.add_node_force(body_, n, l.a->force); !st) return st;
+            } else if (auto st = world_.set_constraint_target(l.c, eval_keys(l.a->keys, t1)); !st) {
+                return st;
             }
         }
     }
@@ -237,8 +238,9 @@ Status ViewerSim::reset() {
 
 void ViewerSim::set_warping(bool on) {
     warping_ = on;
-    world_.set_warping(body_, on);
-    for (const BodyId b : others_) world_.set_warping(b, on);
+    // The sim's own live bodies: set_warping fails only for a handle that is not one.
+    (void)world_.set_warping(body_, on);
+    for (const BodyId b : others_) (void)world_.set_warping(b, on);
 }
 
 bool ViewerSim::anchored(int node) const {
@@ -331,7 +333,7 @@ Status ViewerSim::set_twist(double angle, const Eigen::Vector3d& axis) {
 }
 
 void ViewerSim::end_manipulation() {
-    if (!user_c_.is_null() && world_.is_valid(user_c_)) world_.remove_constraint(user_c_);
+    if (!user_c_.is_null() && world_.is_valid(user_c_)) (void)world_.remove_constraint(user_c_);  // valid: cannot fail
     user_c_ = {};
     drag_node_ = -1;
     twist_region_ = -1;
@@ -402,7 +404,7 @@ Result<bool> ViewerSim::poll_rebake(const std::function<void(const ModelPtr&)>& 
     end_manipulation();
     stop_actions();
     if (before_swap) before_swap(model_);
-    world_.destroy_body(body_);
+    if (auto st = world_.destroy_body(body_); !st) return st;
     destroy_other_bodies();
     model_ = std::make_shared<const Model>(std::move(r.value()));
     scene_ = pending_scene_;
