@@ -6,7 +6,8 @@ PKGS="build-essential cmake pkg-config ccache git
   libeigen3-dev libspectra-dev libassimp-dev doctest-dev nlohmann-json3-dev libcli11-dev libstb-dev
   libvulkan-dev glslang-tools spirv-tools vulkan-validationlayers mesa-vulkan-drivers libvulkan-volk-dev vulkan-tools
   libglfw3-dev xvfb xauth
-  clang libclang-rt-14-dev"
+  clang libclang-rt-14-dev
+  g++-mingw-w64-x86-64-posix"
 missing=""
 for p in $PKGS; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"
