@@ -154,6 +154,24 @@ public:
     [[nodiscard]] const std::vector<int32_t>& contact_nodes() const;  ///< the tested nodes
     [[nodiscard]] const ContactStats& last_contact() const;            ///< of the last step
 
+    /// SOFT POSITION CONSTRAINT: the reference's form of the runtime's soft drag
+    /// (World::add_position_constraint with stiffness > 0, docs/RUNTIME.md): a zero-length
+    /// spring of stiffness k [N/m] between node `node` and a target point p [m],
+    ///   f_node = -k (x_node - p),
+    /// integrated implicitly like the elastic forces: h^2 k joins the node's diagonal of the
+    /// step matrix and the step applies the end-of-step force -k (x0 + h v1 - p), with p the
+    /// target set for the end of the step (set_soft_target before step()). Not damped (no
+    /// Rayleigh term), as the runtime's soft rows have none. On an anchored node it does
+    /// nothing (the anchor takes the pull). Returns the constraint's index; errors (node out of
+    /// range, k not finite and > 0, target not finite) change nothing.
+    Result<size_t> add_soft_constraint(int node, const Eigen::Vector3d& target, double stiffness);
+    /// New target [m] of soft constraint i (an unknown index or a non-finite target is an error).
+    Status set_soft_target(size_t i, const Eigen::Vector3d& target);
+    /// The spring force -k (x_node - p) [N] of soft constraint i at the current state (zero for
+    /// an unknown index).
+    [[nodiscard]] Eigen::Vector3d soft_force(size_t i) const;
+    [[nodiscard]] size_t soft_constraints() const;
+
     [[nodiscard]] const Eigen::VectorXd& positions() const { return x_; }  ///< 3n world positions [m]
     [[nodiscard]] const Eigen::VectorXd& velocity() const { return v_; }   ///< 3n [m/s]
     [[nodiscard]] std::vector<Eigen::Vector3d> node_positions() const;      ///< positions() as points

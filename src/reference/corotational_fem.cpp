@@ -37,6 +37,14 @@ struct CorotationalFem::Impl {
     double diag = 0;                     // rest bbox diagonal [m]
     CorotationalFem::ContactStats last;
     std::map<std::pair<int, int>, Eigen::Vector3d> warm;  // last step's impulses (warm start)
+    // Soft position constraints (springs to targets).
+    struct Soft {
+        int node;
+        Eigen::Vector3d target;  // [m]
+        double k;                // [N/m]
+        std::array<int, 3> slot; // A's diagonal entries of the node's free DOFs (-1: anchored)
+    };
+    std::vector<Soft> soft;
 
     // Polar rotation of F = Ds Dm^-1 of tet e at positions x.
     void element(const Eigen::VectorXd& x, size_t e, Eigen::Matrix3d& R) const {
@@ -231,6 +239,48 @@ Result<CorotationalFem> CorotationalFem::create(const TetMesh& mesh, const Desc&
     return f;
 }
 
+Result<size_t> CorotationalFem::add_soft_constraint(int node, const Eigen::Vector3d& target, double stiffness) {
+    using R = Result<size_t>;
+    if (!status_) return status_;
+    auto& I = *impl_;
+    if (node < 0 || node >= I.n)
+        return R::failure("CorotationalFem::add_soft_constraint: node " + std::to_string(node) +
+                          " is not a node (the mesh has " + std::to_string(I.n) + ")");
+    if (!(stiffness > 0) || !std::isfinite(stiffness))
+        return R::failure("CorotationalFem::add_soft_constraint: stiffness must be finite and > 0 [N/m]");
+    if (!target.allFinite()) return R::failure("CorotationalFem::add_soft_constraint: target must be finite");
+    Impl::Soft c{node, target, stiffness, {-1, -1, -1}};
+    for (int d = 0; d < 3; ++d) {
+        const int r = I.free_of_dof[3 * node + d];
+        if (r < 0) continue;
+        for (Eigen::SparseMatrix<double>::InnerIterator it(I.A, r); it; ++it)
+            if (it.row() == r) c.slot[d] = static_cast<int>(&it.valueRef() - I.A.valuePtr());
+        if (c.slot[d] < 0)  // a free node in no tet: no diagonal entry in the pattern
+            return R::failure("CorotationalFem::add_soft_constraint: node " + std::to_string(node) +
+                              " belongs to no tet");
+    }
+    I.soft.push_back(c);
+    return I.soft.size() - 1;
+}
+
+Status CorotationalFem::set_soft_target(size_t i, const Eigen::Vector3d& target) {
+    auto& soft = impl_->soft;
+    if (i >= soft.size())
+        return Status::error("CorotationalFem::set_soft_target: no soft constraint " + std::to_string(i) +
+                             " (there are " + std::to_string(soft.size()) + ")");
+    if (!target.allFinite()) return Status::error("CorotationalFem::set_soft_target: target must be finite");
+    soft[i].target = target;
+    return Status::ok();
+}
+
+Eigen::Vector3d CorotationalFem::soft_force(size_t i) const {
+    const auto& soft = impl_->soft;
+    if (i >= soft.size()) return Eigen::Vector3d::Zero();
+    return -soft[i].k * (x_.segment<3>(3 * soft[i].node) - soft[i].target);
+}
+
+size_t CorotationalFem::soft_constraints() const { return impl_->soft.size(); }
+
 Status CorotationalFem::set_collider_pose(size_t i, const ColliderPose& pose, const ColliderVelocity& velocity) {
     auto& cols = impl_->colliders;
     if (i >= cols.size())
@@ -305,6 +355,12 @@ Status CorotationalFem::step(double h, const Eigen::VectorXd& f_ext) {
                         if (sl >= 0) val[sl] += ck * blk(i, j);
                     }
             }
+    }
+    // Soft constraints: h^2 k on the node's diagonal, the spring force at x0 on the right.
+    for (const auto& c : I.soft) {
+        for (int d = 0; d < 3; ++d)
+            if (c.slot[d] >= 0) val[c.slot[d]] += h * h * c.k;
+        fel.segment<3>(3 * c.node) -= c.k * (x_.segment<3>(3 * c.node) - c.target);
     }
     I.ldlt.factorize(I.A);
     if (I.ldlt.info() != Eigen::Success)
