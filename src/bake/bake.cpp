@@ -72,9 +72,38 @@ std::vector<int32_t> assign_regions(const TetMesh& mesh, const SceneDesc& scene,
     return reg;
 }
 
+// The rigid regions next to every node, for the attachment modes: one pass over the tets
+// instead of one per (deformable region, rigid region) pair.
+struct RigidNeighbours {
+    std::vector<std::vector<int32_t>> of_node;  ///< per input node: the rigid regions whose tets hold it
+    /// per scene region (rigid ones only): the mean of its tets' corners [m], each corner counted
+    /// once per tet that holds it, summed in tet order
+    std::vector<Eigen::Vector3d> center;
+};
+
+RigidNeighbours rigid_neighbours(const Model& model, const SceneDesc& scene) {
+    RigidNeighbours nb;
+    nb.of_node.resize(model.rest_positions.size());
+    nb.center.assign(scene.regions.size(), Eigen::Vector3d::Zero());
+    std::vector<int> corners(scene.regions.size(), 0);
+    for (size_t e = 0; e < model.tets.size(); ++e) {
+        const int32_t r = model.tet_region[e];
+        if (scene.regions[r].kind != RegionKind::Rigid) continue;
+        for (int a = 0; a < 4; ++a) {
+            const int32_t g = model.tets[e][a];
+            auto& list = nb.of_node[g];
+            if (std::find(list.begin(), list.end(), r) == list.end()) list.push_back(r);
+            nb.center[r] += model.rest_positions[g];
+            ++corners[r];
+        }
+    }
+    for (size_t r = 0; r < scene.regions.size(); ++r) nb.center[r] /= std::max(1, corners[r]);
+    return nb;
+}
+
 void bake_region(const Model& model, RegionModel& R, const SceneDesc& scene, const RegionDesc& desc,
-                 const std::vector<uint8_t>& anchored_global, bool lumped, BakeInfo& info, double& t_asm,
-                 double& t_eig, double& t_psi) {
+                 const RigidNeighbours& rigid_nb, const std::vector<uint8_t>& anchored_global, bool lumped,
+                 BakeInfo& info, double& t_asm, double& t_eig, double& t_psi) {
     const std::string where = "region '" + R.name + "'";
     // Local sub-mesh.
     std::map<int32_t, int32_t> g2l;
@@ -178,26 +207,16 @@ void bake_region(const Model& model, RegionModel& R, const SceneDesc& scene, con
     // Attachment modes: the static shapes of this region following each rigid region it
     // touches (attachment_modes.cpp). Skipped with "all" modes (nothing to add).
     if (scene.attachment_modes && !desc.all_modes && lambda.size() > 0) {
+        // this region's nodes held by each rigid region (ascending), rigid regions in scene order
+        std::vector<std::vector<int>> shared_local(scene.regions.size());
+        for (int i = 0; i < n; ++i)
+            for (int32_t r2 : rigid_nb.of_node[R.nodes[i]]) shared_local[r2].push_back(i);
         std::vector<std::vector<int>> nb_nodes;
         std::vector<Eigen::Vector3d> centers;
         for (size_t r2 = 0; r2 < scene.regions.size(); ++r2) {
-            if (scene.regions[r2].kind != RegionKind::Rigid) continue;
-            std::vector<uint8_t> touch(model.rest_positions.size(), 0);
-            Eigen::Vector3d c = Eigen::Vector3d::Zero();
-            int cn = 0;
-            for (size_t e = 0; e < model.tets.size(); ++e)
-                if (model.tet_region[e] == static_cast<int32_t>(r2))
-                    for (int a = 0; a < 4; ++a) {
-                        touch[model.tets[e][a]] = 1;
-                        c += model.rest_positions[model.tets[e][a]];
-                        ++cn;
-                    }
-            std::vector<int> shared_local;
-            for (int i = 0; i < n; ++i)
-                if (touch[R.nodes[i]]) shared_local.push_back(i);
-            if (shared_local.empty()) continue;
-            nb_nodes.push_back(std::move(shared_local));
-            centers.push_back(c / std::max(1, cn));
+            if (shared_local[r2].empty()) continue;
+            nb_nodes.push_back(std::move(shared_local[r2]));
+            centers.push_back(rigid_nb.center[r2]);
         }
         if (!nb_nodes.empty() && k + 6 * static_cast<int>(nb_nodes.size()) <= nf) {
             const Eigen::MatrixXd U = baking::attachment_shapes(A.K, A.M, X, lt, R.anchored, nb_nodes, centers, 1e-8 * lambda[0]);
@@ -277,10 +296,11 @@ Model bake_impl(const TetMesh& mesh, const SurfaceMesh* surface, const SceneDesc
     const double t_regions = seconds_since(t0);
 
     double t_asm = 0, t_eig = 0, t_psi = 0;
+    const RigidNeighbours rigid_nb = rigid_neighbours(model, scene);
     for (size_t r = 0; r < model.regions.size(); ++r) {
         progress("region " + model.regions[r].name, static_cast<double>(r) / model.regions.size());
-        bake_region(model, model.regions[r], scene, scene.regions[r], anchored, scene.lumped_mass, model.info, t_asm,
-                    t_eig, t_psi);
+        bake_region(model, model.regions[r], scene, scene.regions[r], rigid_nb, anchored, scene.lumped_mass,
+                    model.info, t_asm, t_eig, t_psi);
     }
 
     // Interfaces: every pair of regions that shares nodes.
