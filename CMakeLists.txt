@@ -93,6 +93,18 @@ if(HM_BUILD_TOOLS)
   install(TARGETS hybridmodal_cli RUNTIME DESTINATION bin)
 endif()
 
+# ---- PNG files of the tools: the one stb_image_write copy (src/util/png_write.cpp),
+# shared by the renderer and the CLI's plots; not part of the library ----------------
+if(HM_BUILD_TOOLS)
+  add_library(hybridmodal_png STATIC src/util/png_write.cpp)
+  target_include_directories(hybridmodal_png PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+  target_compile_options(hybridmodal_png PRIVATE ${HM_WARNINGS})
+  target_link_libraries(hybridmodal_cli PRIVATE hybridmodal_png)
+  if(TARGET hybridmodal_render)
+    target_link_libraries(hybridmodal_render PRIVATE hybridmodal_png)
+  endif()
+endif()
+
 # ---- viewer (`hybridmodal view`): Vulkan + the tool + the renderer + GLFW ---------
 set(HM_VIEWER_BUILT OFF)
 if(HM_WITH_VULKAN AND HM_BUILD_TOOLS AND TARGET hybridmodal_render)

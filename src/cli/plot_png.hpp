@@ -1,6 +1,6 @@
 // A tiny plot rasteriser for the CLI's reports: axes (linear or log), ticks,
 // points, lines, horizontal guide lines and a 5x7 bitmap font, written as PNG
-// through stb_image_write (Debian libstb-dev). Text is drawn in capitals.
+// through util/png_write (stb_image_write). Text is drawn in capitals.
 #pragma once
 #include <cstdint>
 #include <string>
