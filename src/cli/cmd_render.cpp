@@ -13,6 +13,7 @@
 #include <string>
 
 #include "cli/commands.hpp"
+#include "cli/scene_options.hpp"
 #ifdef HM_HAS_RENDER
 #include "cli/render_session.hpp"
 #endif
@@ -20,10 +21,9 @@
 namespace hm::cli {
 namespace {
 
-struct RenderArgs {
-    std::string scene, model, png_dir, mp4, backend = "vulkan";
-    int frames = 0, every = 1, width = 640, height = 360, msaa = 4, modes = 0, device = -1;
-    bool validation = false;
+struct RenderArgs : SceneOptions {
+    std::string png_dir, mp4;
+    int frames = 0, every = 1, width = 640, height = 360, msaa = 4, modes = 0;
 };
 
 #ifdef HM_HAS_RENDER
@@ -169,21 +169,18 @@ int run_render(const RenderArgs& a) {
 void add_render(CLI::App& app, int& rc) {
     auto a = std::make_shared<RenderArgs>();
     auto* c = app.add_subcommand("render", "simulate a scene and draw its frames offscreen to PNG (and MP4 with ffmpeg)");
-    c->add_option("scene", a->scene, "SCENE.json")->required();
+    add_scene_options(c, *a,
+                      "reconstruction: vulkan (compute output drawn in place, default) | cpu (host vertices uploaded)",
+                      "Vulkan validation layers; any message fails the run (exit 1)");
     c->add_option("--frames", a->frames, "frames to simulate at the scene's dt (frame 0, the start, is drawn too)")
         ->required();
     c->add_option("--png-dir", a->png_dir, "directory for frame_NNNN.png (NNNN = frame number)")->required();
     c->add_option("--every", a->every, "draw every Kth frame (default 1)");
     c->add_option("--width", a->width, "image width in pixels (default 640)");
     c->add_option("--height", a->height, "image height in pixels (default 360)");
-    c->add_option("--backend", a->backend,
-                  "reconstruction: vulkan (compute output drawn in place, default) | cpu (host vertices uploaded)");
-    c->add_option("--model", a->model, "pre-baked MODEL.hmodel (default: bake the scene)");
     c->add_option("--mp4", a->mp4, "also encode the PNGs to this MP4 with ffmpeg (skipped with a note if not installed)");
     c->add_option("--msaa", a->msaa, "samples per pixel: 1 or 4 (default 4)");
     c->add_option("--modes", a->modes, "bake with at most K modes per deformable region (quick previews)");
-    c->add_option("--device", a->device, "Vulkan device index (see `hybridmodal devices`)");
-    c->add_flag("--validation", a->validation, "Vulkan validation layers; any message fails the run (exit 1)");
     c->callback([a, &rc] {
 #ifdef HM_HAS_RENDER
         rc = run_render(*a);

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "cli/commands.hpp"
+#include "cli/scene_options.hpp"
 #ifdef HM_HAS_VIEWER
 #include "viewer/viewer_app.hpp"
 #endif
@@ -14,16 +15,15 @@
 namespace hm::cli {
 
 void add_view(CLI::App& app, int& rc) {
-    struct Args {
-        std::string scene, model, backend = "vulkan", script, script_inline, size = "960x640";
-        int frames = 0, steps_per_frame = -1, max_steps = 4, device = -1;
-        bool validation = false, soft = false;
+    struct Args : SceneOptions {
+        std::string script, script_inline, size = "960x640";
+        int frames = 0, steps_per_frame = -1, max_steps = 4;
+        bool soft = false;
     };
     auto a = std::make_shared<Args>();
     auto* c = app.add_subcommand("view", "interactive viewer: simulate a scene in a window and drag it with the mouse");
-    c->add_option("scene", a->scene, "SCENE.json")->required();
-    c->add_option("--model", a->model, "pre-baked MODEL.hmodel (default: bake the scene)");
-    c->add_option("--backend", a->backend, "reconstruction: vulkan (compute, drawn in place) | cpu (host vertices uploaded)");
+    add_scene_options(c, *a, "reconstruction: vulkan (compute, drawn in place) | cpu (host vertices uploaded)",
+                      "Vulkan validation layers; the count of messages is in the summary");
     c->add_option("--script", a->script, "play a script of input events (docs/VIEWER.md)");
     c->add_option("--script-inline", a->script_inline, "the same, as text: \"wait 5; drag 0.5 0.5 0.6 0.4 20; quit\"");
     c->add_option("--frames", a->frames, "quit after N frames");
@@ -31,9 +31,7 @@ void add_view(CLI::App& app, int& rc) {
     c->add_option("--steps-per-frame", a->steps_per_frame,
                   "exactly N simulation steps per drawn frame (deterministic; default: real time)");
     c->add_option("--max-steps-per-frame", a->max_steps, "real-time mode: most steps per frame before slowing down");
-    c->add_flag("--validation", a->validation, "Vulkan validation layers; the count of messages is in the summary");
     c->add_flag("--soft", a->soft, "mouse drags start as soft springs (S toggles)");
-    c->add_option("--device", a->device, "Vulkan device index (see `hybridmodal devices`)");
 #ifdef HM_HAS_VIEWER
     c->footer(std::string("Controls:\n") + hm::viewer::controls_text() +
               "\n\nOn exit a one-line JSON summary goes to stdout. Scripts: docs/VIEWER.md.");
