@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "render/scene_renderer.hpp"
+
 namespace hm::viewer {
 
 void OrbitCamera::frame_box(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
@@ -22,28 +24,15 @@ Eigen::Vector3d OrbitCamera::right() const { return forward().cross(Eigen::Vecto
 
 Eigen::Vector3d OrbitCamera::up() const { return right().cross(forward()); }
 
-Eigen::Matrix4d OrbitCamera::view() const {
-    const Eigen::Vector3d f = forward(), r = right(), u = up(), e = eye();
-    Eigen::Matrix4d V = Eigen::Matrix4d::Identity();
-    V.block<1, 3>(0, 0) = r.transpose();
-    V.block<1, 3>(1, 0) = u.transpose();
-    V.block<1, 3>(2, 0) = -f.transpose();
-    V(0, 3) = -r.dot(e);
-    V(1, 3) = -u.dot(e);
-    V(2, 3) = f.dot(e);
-    return V;
-}
-
-Eigen::Matrix4d OrbitCamera::projection(double aspect) const {
-    const double n = near_plane(), f = far_plane();
-    const double t = 1.0 / std::tan(0.5 * fov_y);
-    Eigen::Matrix4d P = Eigen::Matrix4d::Zero();
-    P(0, 0) = t / aspect;
-    P(1, 1) = -t;  // Vulkan: y down
-    P(2, 2) = f / (n - f);
-    P(2, 3) = n * f / (n - f);
-    P(3, 2) = -1.0;
-    return P;
+render::Camera OrbitCamera::render_camera() const {
+    render::Camera c;
+    c.eye = eye().cast<float>();
+    c.target = target.cast<float>();
+    c.up = Eigen::Vector3f::UnitY();
+    c.fov_y = static_cast<float>(fov_y);
+    c.near_plane = static_cast<float>(near_plane());
+    c.far_plane = static_cast<float>(far_plane());
+    return c;
 }
 
 Ray OrbitCamera::pixel_ray(double px, double py, double width, double height) const {

@@ -5,6 +5,10 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+namespace hm::render {
+struct Camera;  // render/scene_renderer.hpp
+}
+
 namespace hm::viewer {
 
 struct Ray {
@@ -30,10 +34,10 @@ public:
     [[nodiscard]] double near_plane() const { return distance * 0.01; }
     [[nodiscard]] double far_plane() const { return distance * 100.0; }
 
-    /// World -> view (right-handed, camera looks along -z).
-    [[nodiscard]] Eigen::Matrix4d view() const;
-    /// View -> Vulkan clip (y down, depth 0 at near, 1 at far).
-    [[nodiscard]] Eigen::Matrix4d projection(double aspect) const;
+    /// The renderer's camera for this view (eye, target, +y up, fov, near/far planes):
+    /// render::Camera builds the view and Vulkan projection matrices; eye(), forward(),
+    /// right() and up() here are the same basis in double, for rays and mouse gestures.
+    [[nodiscard]] render::Camera render_camera() const;
 
     /// Ray from the eye through pixel (px, py) of a width x height window (pixels, y down).
     [[nodiscard]] Ray pixel_ray(double px, double py, double width, double height) const;

@@ -168,17 +168,6 @@ void ViewerApp::update_shadow() {
     renderer->style().shadow_from_bounds(lo, hi);
 }
 
-render::Camera ViewerApp::render_camera() const {
-    render::Camera c;
-    c.eye = camera.eye().cast<float>();
-    c.target = camera.target.cast<float>();
-    c.up = Eigen::Vector3f::UnitY();
-    c.fov_y = static_cast<float>(camera.fov_y);
-    c.near_plane = static_cast<float>(camera.near_plane());
-    c.far_plane = static_cast<float>(camera.far_plane());
-    return c;
-}
-
 Status ViewerApp::simulate(double real_dt) {
     const double h = sim->dt();
     int steps = 0;
@@ -308,7 +297,7 @@ Status ViewerApp::draw_frame() {
         target.final_stage = VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT;
         target.final_access = 0;
     }
-    if (auto st = renderer->record(cb, target, render_camera()); !st) return st;
+    if (auto st = renderer->record(cb, target, camera.render_camera()); !st) return st;
     if (shot)
         if (auto st = readback->record(cb, target.color_image, target.extent); !st) return st;
     d.vkEndCommandBuffer(cb);

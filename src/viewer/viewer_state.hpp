@@ -51,7 +51,6 @@ public:
     Status set_mesh_from_model();
     void update_shadow();
     void follow_body();
-    [[nodiscard]] render::Camera render_camera() const;
 
     ViewOptions opt;
     std::unique_ptr<ViewerSim> sim;
