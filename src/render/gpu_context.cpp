@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <cstring>
 
+#include "backend/vulkan/vk_memory_type.hpp"
 #include "render/scene_renderer.hpp"
 
 namespace hm::render {
@@ -72,9 +73,7 @@ Status GpuContext::check(VkResult r, const char* what) {
 }
 
 int GpuContext::find_memory_type(uint32_t bits, VkMemoryPropertyFlags want) const {
-    for (uint32_t i = 0; i < memory.memoryTypeCount; ++i)
-        if ((bits & (1u << i)) && (memory.memoryTypes[i].propertyFlags & want) == want) return static_cast<int>(i);
-    return -1;
+    return vk::find_memory_type(memory, bits, want);
 }
 
 VkResult GpuContext::submit(const VkSubmitInfo& info, VkFence fence) {
@@ -334,6 +333,26 @@ Result<std::unique_ptr<GpuContext>> GpuContext::create(const GpuContextDesc& des
 
 // ---- buffers and images ----------------------------------------------------------------
 
+namespace {
+// Memory for a buffer's or an image's requirements: the first type with the `want` flags,
+// else (any_type_fallback) the first type the resource allows. `no_type` is the error
+// when none fits; `memory` is left null on failure.
+Status allocate_memory(GpuContext& ctx, const VkMemoryRequirements& req, VkMemoryPropertyFlags want,
+                       bool any_type_fallback, const char* no_type, VkDeviceMemory& memory) {
+    int type = ctx.find_memory_type(req.memoryTypeBits, want);
+    if (type < 0 && any_type_fallback) type = ctx.find_memory_type(req.memoryTypeBits, 0);
+    if (type < 0) return Status::error(no_type);
+    auto mai = make<VkMemoryAllocateInfo>(VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO);
+    mai.allocationSize = req.size;
+    mai.memoryTypeIndex = static_cast<uint32_t>(type);
+    if (auto s = GpuContext::check(ctx.vk.vkAllocateMemory(ctx.device, &mai, nullptr, &memory), "vkAllocateMemory"); !s) {
+        memory = VK_NULL_HANDLE;
+        return s;
+    }
+    return Status::ok();
+}
+}  // namespace
+
 void GpuBuffer::destroy(GpuContext& ctx) {
     if (buffer) ctx.vk.vkDestroyBuffer(ctx.device, buffer, nullptr);
     if (memory) ctx.vk.vkFreeMemory(ctx.device, memory, nullptr);
@@ -354,16 +373,8 @@ Result<GpuBuffer> create_buffer(GpuContext& ctx, VkDeviceSize size, VkBufferUsag
     const VkMemoryPropertyFlags want = host_visible
                                            ? (VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT)
                                            : VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT;
-    int type = ctx.find_memory_type(req.memoryTypeBits, want);
-    if (type < 0 && !host_visible) type = ctx.find_memory_type(req.memoryTypeBits, 0);
-    if (type < 0) {
-        b.destroy(ctx);
-        return Status::error("vulkan: no suitable memory type for a buffer");
-    }
-    auto mai = make<VkMemoryAllocateInfo>(VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO);
-    mai.allocationSize = req.size;
-    mai.memoryTypeIndex = static_cast<uint32_t>(type);
-    if (auto s = GpuContext::check(ctx.vk.vkAllocateMemory(ctx.device, &mai, nullptr, &b.memory), "vkAllocateMemory"); !s) {
+    if (auto s = allocate_memory(ctx, req, want, !host_visible, "vulkan: no suitable memory type for a buffer", b.memory);
+        !s) {
         b.destroy(ctx);
         return s;
     }
@@ -405,16 +416,8 @@ Result<GpuImage> create_image(GpuContext& ctx, VkExtent2D extent, VkFormat forma
         return s;
     VkMemoryRequirements req{};
     ctx.vk.vkGetImageMemoryRequirements(ctx.device, img.image, &req);
-    int type = ctx.find_memory_type(req.memoryTypeBits, VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT);
-    if (type < 0) type = ctx.find_memory_type(req.memoryTypeBits, 0);
-    if (type < 0) {
-        img.destroy(ctx);
-        return Status::error("vulkan: no memory type for an image");
-    }
-    auto mai = make<VkMemoryAllocateInfo>(VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO);
-    mai.allocationSize = req.size;
-    mai.memoryTypeIndex = static_cast<uint32_t>(type);
-    if (auto s = GpuContext::check(ctx.vk.vkAllocateMemory(ctx.device, &mai, nullptr, &img.memory), "vkAllocateMemory");
+    if (auto s = allocate_memory(ctx, req, VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT, true,
+                                 "vulkan: no memory type for an image", img.memory);
         !s) {
         img.destroy(ctx);
         return s;

@@ -6,6 +6,7 @@
 #include <cstring>
 
 #include "backend/vulkan/vk_common.hpp"
+#include "backend/vulkan/vk_memory_type.hpp"
 
 namespace hm::vk {
 
@@ -56,8 +57,7 @@ Result<Buffer> create_buffer(Context& ctx, VkDeviceSize size, VkBufferUsageFlags
     bool tried = false;
     for (VkMemoryPropertyFlags want : preferences(use)) {
         for (uint32_t t = 0; t < ctx.memory.memoryTypeCount && b.memory == VK_NULL_HANDLE; ++t) {
-            if (!(req.memoryTypeBits & (1u << t))) continue;
-            if ((ctx.memory.memoryTypes[t].propertyFlags & want) != want) continue;
+            if (!memory_type_fits(ctx.memory, req.memoryTypeBits, t, want)) continue;
             auto ai = vk::make<VkMemoryAllocateInfo>(VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO);
             ai.allocationSize = req.size;
             ai.memoryTypeIndex = t;
