@@ -6,6 +6,7 @@
 #include <cstring>
 
 #include "backend/vulkan/vk_memory_type.hpp"
+#include "backend/vulkan/vk_struct.hpp"
 #include "render/scene_renderer.hpp"
 
 namespace hm::render {
@@ -45,12 +46,7 @@ VKAPI_ATTR VkBool32 VKAPI_CALL debug_callback(VkDebugUtilsMessageSeverityFlagBit
     return VK_FALSE;
 }
 
-template <class T>
-T make(VkStructureType type) {
-    T v{};
-    v.sType = type;
-    return v;
-}
+using vk::make;
 
 bool has_extension(const std::vector<VkExtensionProperties>& list, const std::string& name) {
     for (const auto& e : list)

@@ -1,17 +1,11 @@
 // hybridmodal renderer — offscreen colour image + readback (see scene_renderer.hpp).
 #include <cstring>
 
+#include "backend/vulkan/vk_struct.hpp"
 #include "render/scene_renderer.hpp"
 
 namespace hm::render {
-namespace {
-template <class T>
-T make(VkStructureType type) {
-    T v{};
-    v.sType = type;
-    return v;
-}
-}  // namespace
+using vk::make;
 
 Result<std::unique_ptr<OffscreenTarget>> OffscreenTarget::create(GpuContext& ctx, int width, int height,
                                                                   VkFormat color_format) {

@@ -4,18 +4,14 @@
 #include <cstring>
 #include <map>
 
+#include "backend/vulkan/vk_struct.hpp"
 #include "hybridmodal_render_shaders.hpp"
 #include "render/scene_renderer.hpp"
 
 namespace hm::render {
 namespace {
 
-template <class T>
-T make(VkStructureType type) {
-    T v{};
-    v.sType = type;
-    return v;
-}
+using vk::make;
 
 struct MeshPush {
     float view_proj[16];

@@ -6,8 +6,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "backend/vulkan/vk_struct.hpp"
 #include "viewer/viewer_state.hpp"
-#include "viewer/vk_struct.hpp"
 
 namespace hm::viewer {
 namespace {
@@ -102,30 +102,30 @@ Status ViewerApp::init() {
     if (auto st = set_mesh_from_model(); !st) return st;
 
     // Frames in flight: command buffers, fences (signalled: the first wait passes), semaphores.
-    auto pci = vk_struct<VkCommandPoolCreateInfo>(VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO);
+    auto pci = vk::make<VkCommandPoolCreateInfo>(VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO);
     pci.flags = VK_COMMAND_POOL_CREATE_RESET_COMMAND_BUFFER_BIT;
     pci.queueFamilyIndex = ctx->queue_family;
     if (auto st = render::GpuContext::check(ctx->vk.vkCreateCommandPool(ctx->device, &pci, nullptr, &pool), "vkCreateCommandPool"); !st)
         return st;
-    auto ai = vk_struct<VkCommandBufferAllocateInfo>(VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO);
+    auto ai = vk::make<VkCommandBufferAllocateInfo>(VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO);
     ai.commandPool = pool;
     ai.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
     ai.commandBufferCount = kFrames;
     if (auto st = render::GpuContext::check(ctx->vk.vkAllocateCommandBuffers(ctx->device, &ai, cmd), "vkAllocateCommandBuffers"); !st)
         return st;
     for (uint32_t i = 0; i < kFrames; ++i) {
-        auto fi = vk_struct<VkFenceCreateInfo>(VK_STRUCTURE_TYPE_FENCE_CREATE_INFO);
+        auto fi = vk::make<VkFenceCreateInfo>(VK_STRUCTURE_TYPE_FENCE_CREATE_INFO);
         fi.flags = VK_FENCE_CREATE_SIGNALED_BIT;
         if (auto st = render::GpuContext::check(ctx->vk.vkCreateFence(ctx->device, &fi, nullptr, &fence[i]), "vkCreateFence"); !st)
             return st;
-        auto si = vk_struct<VkSemaphoreCreateInfo>(VK_STRUCTURE_TYPE_SEMAPHORE_CREATE_INFO);
+        auto si = vk::make<VkSemaphoreCreateInfo>(VK_STRUCTURE_TYPE_SEMAPHORE_CREATE_INFO);
         if (auto st = render::GpuContext::check(ctx->vk.vkCreateSemaphore(ctx->device, &si, nullptr, &acquired[i]), "vkCreateSemaphore"); !st)
             return st;
     }
     if (ctx->timeline_semaphores) {
-        auto ti = vk_struct<VkSemaphoreTypeCreateInfo>(VK_STRUCTURE_TYPE_SEMAPHORE_TYPE_CREATE_INFO);
+        auto ti = vk::make<VkSemaphoreTypeCreateInfo>(VK_STRUCTURE_TYPE_SEMAPHORE_TYPE_CREATE_INFO);
         ti.semaphoreType = VK_SEMAPHORE_TYPE_TIMELINE;
-        auto si = vk_struct<VkSemaphoreCreateInfo>(VK_STRUCTURE_TYPE_SEMAPHORE_CREATE_INFO);
+        auto si = vk::make<VkSemaphoreCreateInfo>(VK_STRUCTURE_TYPE_SEMAPHORE_CREATE_INFO);
         si.pNext = &ti;
         if (auto st = render::GpuContext::check(ctx->vk.vkCreateSemaphore(ctx->device, &si, nullptr, &render_timeline), "vkCreateSemaphore");
             !st)
@@ -279,7 +279,7 @@ Status ViewerApp::draw_frame() {
     const bool shot = !screenshots.empty() && swapchain->can_read_back();
     VkCommandBuffer cb = cmd[fif];
     d.vkResetCommandBuffer(cb, 0);
-    auto bi = vk_struct<VkCommandBufferBeginInfo>(VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO);
+    auto bi = vk::make<VkCommandBufferBeginInfo>(VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO);
     bi.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
     d.vkBeginCommandBuffer(cb, &bi);
     render::RenderTarget target;
@@ -308,7 +308,7 @@ Status ViewerApp::draw_frame() {
     VkSemaphore signals[2] = {swapchain->render_finished(image), render_timeline};
     const uint64_t next_value = render_value + 1;
     uint64_t signal_values[2] = {0, next_value};
-    auto si = vk_struct<VkSubmitInfo>(VK_STRUCTURE_TYPE_SUBMIT_INFO);
+    auto si = vk::make<VkSubmitInfo>(VK_STRUCTURE_TYPE_SUBMIT_INFO);
     si.waitSemaphoreCount = compute_sem ? 2 : 1;
     si.pWaitSemaphores = waits;
     si.pWaitDstStageMask = stages;
@@ -316,7 +316,7 @@ Status ViewerApp::draw_frame() {
     si.pCommandBuffers = &cb;
     si.signalSemaphoreCount = render_timeline ? 2 : 1;
     si.pSignalSemaphores = signals;
-    auto tsi = vk_struct<VkTimelineSemaphoreSubmitInfo>(VK_STRUCTURE_TYPE_TIMELINE_SEMAPHORE_SUBMIT_INFO);
+    auto tsi = vk::make<VkTimelineSemaphoreSubmitInfo>(VK_STRUCTURE_TYPE_TIMELINE_SEMAPHORE_SUBMIT_INFO);
     if (render_timeline || compute_sem) {
         tsi.waitSemaphoreValueCount = si.waitSemaphoreCount;
         tsi.pWaitSemaphoreValues = wait_values;

@@ -1,7 +1,8 @@
 #include "viewer/window_swapchain.hpp"
 
 #include <algorithm>
-#include "viewer/vk_struct.hpp"
+
+#include "backend/vulkan/vk_struct.hpp"
 
 namespace hm::viewer {
 
@@ -103,7 +104,7 @@ Status Swapchain::build(VkSwapchainKHR old) {
     uint32_t count = std::max(caps.minImageCount + 1, 2u);
     if (caps.maxImageCount > 0) count = std::min(count, caps.maxImageCount);
     transfer_src_ = (caps.supportedUsageFlags & VK_IMAGE_USAGE_TRANSFER_SRC_BIT) != 0;
-    auto ci = vk_struct<VkSwapchainCreateInfoKHR>(VK_STRUCTURE_TYPE_SWAPCHAIN_CREATE_INFO_KHR);
+    auto ci = vk::make<VkSwapchainCreateInfoKHR>(VK_STRUCTURE_TYPE_SWAPCHAIN_CREATE_INFO_KHR);
     ci.surface = surface_;
     ci.minImageCount = count;
     ci.imageFormat = format_;
@@ -134,7 +135,7 @@ Status Swapchain::build(VkSwapchainKHR old) {
     images_.resize(n);
     ctx_.vk.vkGetSwapchainImagesKHR(ctx_.device, swapchain_, &n, images_.data());
     for (VkImage img : images_) {
-        auto vi = vk_struct<VkImageViewCreateInfo>(VK_STRUCTURE_TYPE_IMAGE_VIEW_CREATE_INFO);
+        auto vi = vk::make<VkImageViewCreateInfo>(VK_STRUCTURE_TYPE_IMAGE_VIEW_CREATE_INFO);
         vi.image = img;
         vi.viewType = VK_IMAGE_VIEW_TYPE_2D;
         vi.format = format_;
@@ -144,7 +145,7 @@ Status Swapchain::build(VkSwapchainKHR old) {
             !st)
             return st;
         views_.push_back(view);
-        auto si = vk_struct<VkSemaphoreCreateInfo>(VK_STRUCTURE_TYPE_SEMAPHORE_CREATE_INFO);
+        auto si = vk::make<VkSemaphoreCreateInfo>(VK_STRUCTURE_TYPE_SEMAPHORE_CREATE_INFO);
         VkSemaphore sem = VK_NULL_HANDLE;
         if (auto st = render::GpuContext::check(ctx_.vk.vkCreateSemaphore(ctx_.device, &si, nullptr, &sem), "vkCreateSemaphore");
             !st)
@@ -182,7 +183,7 @@ VkResult Swapchain::acquire(VkSemaphore signal, uint32_t& image) {
 }
 
 VkResult Swapchain::present(uint32_t image) {
-    auto pi = vk_struct<VkPresentInfoKHR>(VK_STRUCTURE_TYPE_PRESENT_INFO_KHR);
+    auto pi = vk::make<VkPresentInfoKHR>(VK_STRUCTURE_TYPE_PRESENT_INFO_KHR);
     pi.waitSemaphoreCount = 1;
     pi.pWaitSemaphores = &finished_[image];
     pi.swapchainCount = 1;

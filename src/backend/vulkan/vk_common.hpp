@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "backend/vulkan/vk_struct.hpp"
 #include "hybridmodal/status.hpp"
 #include "hybridmodal/vulkan_backend.hpp"
 
@@ -108,14 +109,6 @@ struct DeviceFns {
     HM_VK_DEVICE_FUNCS(HM_VK_DECLARE)
     PFN_vkWaitSemaphores vkWaitSemaphores = nullptr;  // core 1.2 or KHR; only with timeline semaphores
 };
-
-/// A zeroed Vulkan struct with its sType set.
-template <class T>
-T make(VkStructureType type) {
-    T v{};
-    v.sType = type;
-    return v;
-}
 
 /// "VK_ERROR_OUT_OF_DEVICE_MEMORY (out of device memory)"-style text.
 std::string result_string(VkResult r);
