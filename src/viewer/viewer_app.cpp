@@ -35,7 +35,7 @@ Status ViewerApp::set_mesh_from_model() {
     std::vector<BodyId> all{sim->body()};
     all.insert(all.end(), sim->other_bodies().begin(), sim->other_bodies().end());
     for (const BodyId b : all) {
-        sim->world().node_positions(b, x);
+        if (auto st = sim->world().node_positions(b, x); !st) return st;
         for (const auto& p : x) {
             lo = lo.cwiseMin(p.cast<float>());
             hi = hi.cwiseMax(p.cast<float>());
@@ -136,7 +136,7 @@ Status ViewerApp::init() {
     const Model& m = *sim->model();
     Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e30), hi = Eigen::Vector3d::Constant(-1e30);
     std::vector<Eigen::Vector3d> x;
-    sim->world().node_positions(sim->body(), x);
+    if (auto st = sim->world().node_positions(sim->body(), x); !st) return st;
     for (const auto& p : x) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
     camera.fov_y = 0.70;
     follow = m.floating;
