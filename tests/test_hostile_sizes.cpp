@@ -20,6 +20,7 @@
 #include <utility>
 #include <vector>
 
+#include "msh_bytes.hpp"
 #include "test_util.hpp"
 
 #if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
@@ -181,6 +182,92 @@ TEST_CASE("hostile sizes: Gmsh 2.2 and 4.1 sections claiming 10^12 nodes, elemen
          gmsh("h.msh", v4 + "$Nodes\n1 4 1 4\n3 5 0 4\n1\n2\n3\n4\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n$EndNodes\n" +
                            "$Elements\n1 1000000000000 1 1\n")},
     });
+}
+
+TEST_CASE("hostile sizes: binary Gmsh 2.2 and 4.1 headers claiming 10^12 (or 2^31 - 1) nodes, elements, entities") {
+    Dir d;
+    auto gmsh = [&d](const std::string& name, const hmtest::MshBytes& b) {
+        const std::string path = d.write(name, b.bytes);
+        return Case([path] { return message_of(hm::read_gmsh(path)); });
+    };
+    const uint64_t T = 1000000000000ULL, I = 2147483647;
+    // A 4.1 file up to $Nodes (no $Entities), in the byte order `be`.
+    auto v4 = [](bool be) {
+        hmtest::MshBytes b;
+        b.big_endian = be;
+        b.format("4.1").text("$Nodes\n");
+        return b;
+    };
+    auto v4f = [](bool be) {  // a 4.1 file's format section only
+        hmtest::MshBytes b;
+        b.big_endian = be;
+        b.format("4.1");
+        return b;
+    };
+    auto v2 = [](bool be) {
+        hmtest::MshBytes b;
+        b.big_endian = be;
+        b.format("2.2");
+        return b;
+    };
+    // One 4.1 tet's $Nodes section, then "$Elements\n".
+    auto v4_elems = [&v4](bool be) {
+        auto b = v4(be);
+        b.u64(1).u64(4).u64(1).u64(4).i32(3).i32(1).i32(0).u64(4);
+        for (uint64_t t = 1; t <= 4; ++t) b.u64(t);
+        for (int k = 0; k < 12; ++k) b.f64(k % 4 == 3 ? 1.0 : 0.0);
+        b.text("\n$EndNodes\n$Elements\n");
+        return b;
+    };
+    std::vector<std::pair<std::string, Case>> cases;
+    for (const bool be : {false, true}) {
+        const std::string e = be ? "be" : "le";
+        cases.insert(cases.end(), {
+            {"a" + e + ".msh: $Nodes (binary, byte 55): node count 1000000000000 out of range (0..2147483647)",
+             gmsh("a" + e + ".msh", v4(be).u64(1).u64(T).u64(1).u64(T))},
+            {"b" + e + ".msh: $Nodes (binary, byte 79): unexpected end of file, 2147483647 nodes (size_t tag, 3 doubles) "
+             "need 68719476704 bytes, 20 left",
+             gmsh("b" + e + ".msh", v4(be).u64(1).u64(I).u64(1).u64(I).i32(3).i32(1).i32(0).u64(I))},
+            {"c" + e + ".msh: $Nodes (binary, byte 47): block count 1000000000000 out of range",
+             gmsh("c" + e + ".msh", v4(be).u64(T).u64(4).u64(1).u64(4))},
+            {"d" + e + ".msh: $Nodes (binary, byte 91): node count 1000000000000 out of range",
+             gmsh("d" + e + ".msh",  // 128 bytes: room for the 4 nodes the header says
+                  v4(be).u64(1).u64(4).u64(1).u64(4).i32(3).i32(1).i32(0).u64(T).text(std::string(128, '\0')))},
+            {"e" + e + ".msh: $Entities (binary, byte 74): entity count 1000000000000 out of range",
+             gmsh("e" + e + ".msh", v4f(be).text("$Entities\n").u64(0).u64(0).u64(0).u64(T))},
+            {"f" + e + ".msh: $Entities (binary, byte 82): unexpected end of file, 2147483647 entities need",
+             gmsh("f" + e + ".msh", v4f(be).text("$Entities\n").u64(0).u64(0).u64(0).u64(I))},
+            {"g" + e + ".msh: $Elements (binary, byte 256): element count 1000000000000 out of range",
+             gmsh("g" + e + ".msh", v4_elems(be).u64(1).u64(T).u64(1).u64(T))},
+            {"h" + e + ".msh: $Elements (binary, byte 280): unexpected end of file, 2147483647 elements need",
+             gmsh("h" + e + ".msh", v4_elems(be).u64(1).u64(I).u64(1).u64(I))},
+            {"i" + e + ".msh: $Elements (binary, byte 292): element count 1000000000000 out of range",
+             gmsh("i" + e + ".msh", v4_elems(be).u64(1).u64(1).u64(1).u64(1).i32(3).i32(1).i32(4).u64(T))},
+            {"j" + e + ".msh:6: node count 1000000000000 out of range",
+             gmsh("j" + e + ".msh", v2(be).text("$Nodes\n1000000000000\n"))},
+            {"k" + e + ".msh: $Nodes (binary, byte 58): unexpected end of file, 2147483647 nodes (int tag, 3 doubles) need "
+             "60129542116 bytes, 28 left",
+             gmsh("k" + e + ".msh", v2(be).text("$Nodes\n2147483647\n").i32(1).f64(0).f64(0).f64(0))},
+        });
+        // 2.2 elements after one honest node block: a 2^31 - 1 element count, a block
+        // header claiming more than the count, and one claiming 2^31 - 1 tags each.
+        auto v2_elems = [&v2, be](const std::string& count) {
+            auto b = v2(be).text("$Nodes\n4\n");
+            for (int32_t t = 1; t <= 4; ++t) b.i32(t).f64(t == 2).f64(t == 3).f64(t == 4);
+            b.text("\n$EndNodes\n$Elements\n" + count + "\n");
+            return b;
+        };
+        cases.insert(cases.end(), {
+            {"l" + e + ".msh: $Elements (binary, byte 193): unexpected end of file, 2147483647 elements need",
+             gmsh("l" + e + ".msh", v2_elems("2147483647").i32(4).i32(1).i32(0).i32(1).i32(1).i32(2).i32(3).i32(4))},
+            {"m" + e + ".msh: $Elements (binary, byte 188): element count of the block header 2147483647 out of range (1..1)",
+             gmsh("m" + e + ".msh", v2_elems("1").i32(4).i32(I).i32(0).i32(1).i32(1).i32(2).i32(3).i32(4))},
+            {"n" + e + ".msh: $Elements (binary, byte 196): unexpected end of file, 1 elements of the block need",
+             gmsh("n" + e + ".msh", v2_elems("1").i32(4).i32(1).i32(I).i32(1).i32(1).i32(2).i32(3).i32(4))},
+            {"o" + e + ".msh:10: element count 1000000000000 out of range", gmsh("o" + e + ".msh", v2_elems("1000000000000"))},
+        });
+    }
+    check_refused(cases);
 }
 
 TEST_CASE("hostile sizes: render surfaces claiming 10^12 vertices (OFF, PLY ASCII and binary, binary STL)") {

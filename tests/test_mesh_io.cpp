@@ -349,8 +349,9 @@ TEST_CASE("two disconnected pieces are a warning") {
 TEST_CASE("Gmsh: format errors") {
     TempDir d;
     check_error(hm::read_gmsh(d.path("missing.msh")), "missing.msh: cannot open");
+    // Binary files are read (tests/test_gmsh_binary.cpp); this one has no mesh.
     check_error(gmsh(d, std::string("$MeshFormat\n4.1 1 8\n\x01\0\0\0\n$EndMeshFormat\n", 40)),
-                "bad.msh:2: binary .msh files are not supported");
+                "bad.msh: no $Nodes section");
     check_error(gmsh(d, "$MeshFormat\n4 0 8\n$EndMeshFormat\n"), "bad.msh:2: MSH 4.0 is not supported");
     check_error(gmsh(d, "$MeshFormat\n3.0 0 8\n$EndMeshFormat\n"), "bad.msh:2: unsupported MSH version 3.0");
     check_error(gmsh(d, "$MeshFormat\n2.2 0\n$EndMeshFormat\n"), "bad.msh:2: $MeshFormat");

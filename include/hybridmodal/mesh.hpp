@@ -40,9 +40,9 @@ struct MeshReport {
 /// node attributes/boundary markers, optional tet region attribute column.
 Result<TetMesh> read_tetgen(const std::string& node_path, const std::string& ele_path = "");
 
-/// Reads a Gmsh .msh file, ASCII format version 2.x or 4.x. Only 4-node
-/// tetrahedra (element type 4) are kept; their physical tag becomes the
-/// tet attribute (0 if none).
+/// Reads a Gmsh .msh file: MSH 2.x or 4.1, ASCII or binary (either byte order,
+/// data size 8). Only 4-node tetrahedra (element type 4) are kept; their physical
+/// tag becomes the tet attribute (0 if none).
 Result<TetMesh> read_gmsh(const std::string& path);
 
 /// Dispatches on the extension: .node / .ele -> TetGen, .msh -> Gmsh.

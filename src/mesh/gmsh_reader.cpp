@@ -1,4 +1,4 @@
-// hybridmodal — Gmsh .msh reader (ASCII MSH 2.x and 4.1).
+// hybridmodal — Gmsh .msh reader (MSH 2.x and 4.1, ASCII and binary).
 //
 // Kept from the file: 4-node tetrahedra (element type 4) and their nodes.
 // * Tet attribute: v2 = first element tag (the physical tag); v4.1 = first
@@ -10,22 +10,33 @@
 //   no element at all are kept too, so validation reports them
 //   ("node <tag> is not used by any tet").
 // * Other element types and other sections ($PhysicalNames, $Comments, ...) are
-//   skipped. Binary files, MSH 4.0, partitioned meshes and 10-node tets (type
-//   11) are errors.
-// Records are read one per line, as Gmsh writes them.
+//   skipped (up to their $End line). MSH 4.0, partitioned meshes and 10-node
+//   tets (type 11) are errors.
+// ASCII records are read one per line, as Gmsh writes them.
+// Binary files (file-type 1; data-size must be 8) follow the "one" int after
+// the format line in either byte order: the payloads of $Nodes, $Elements (and
+// $Entities in 4.1) are then binary -- 2.2: int tags and counts; 4.1: size_t
+// counts and tags, int entity dims/tags/types -- and every value is byte-swapped
+// when the file was written on a machine of the other byte order. Binary
+// elements carry no length, so element types must be among Gmsh's fixed-size
+// types (1-31, 92, 93). Errors in binary payloads name the section and the byte
+// offset.
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <exception>
 #include <limits>
 #include <map>
 
 #include "hybridmodal/mesh.hpp"
+#include "mesh/binary_values.hpp"
 #include "mesh/mesh_internal.hpp"
 #include "mesh/text_reader.hpp"
 
 namespace hm {
 namespace {
 
+using detail::BinaryValues;
 using detail::LineReader;
 
 constexpr int64_t kMaxCount = std::numeric_limits<int32_t>::max();
@@ -34,9 +45,19 @@ constexpr int64_t kI32Max = std::numeric_limits<int32_t>::max();
 constexpr int kTet4 = 4;
 constexpr int kTet10 = 11;
 
+/// Nodes of a Gmsh element type (the fixed-size types of the MSH documentation), 0 if unknown.
+int64_t nodes_of_type(int64_t type) {
+    static constexpr int kNodes[32] = {0, 2,  3,  4,  4,  8,  6,  5,  3,  6,  9,  10, 27, 18, 14, 1,
+                                       8, 20, 15, 13, 9,  10, 12, 15, 15, 21, 4,  5,  6,  20, 35, 56};
+    if (type >= 0 && type < 32) return kNodes[type];
+    if (type == 92) return 64;   // 64-node third order hexahedron
+    if (type == 93) return 125;  // 125-node fourth order hexahedron
+    return 0;
+}
+
 class GmshReader {
 public:
-    explicit GmshReader(LineReader& r) : r_(r) {}
+    explicit GmshReader(LineReader& r) : r_(r), b_(r) {}
 
     Status parse() {
         while (r_.next()) {
@@ -52,11 +73,11 @@ public:
             } else if (!have_format_) {
                 s = r_.error("expected $MeshFormat first, got " + detail::printable(name));
             } else if (name == "$Nodes") {
-                s = v2_ ? nodes_v2() : nodes_v4();
+                s = binary_ ? (v2_ ? nodes_v2_bin() : nodes_v4_bin()) : (v2_ ? nodes_v2() : nodes_v4());
             } else if (name == "$Elements") {
-                s = v2_ ? elements_v2() : elements_v4();
+                s = binary_ ? (v2_ ? elements_v2_bin() : elements_v4_bin()) : (v2_ ? elements_v2() : elements_v4());
             } else if (name == "$Entities" && !v2_) {
-                s = entities();
+                s = binary_ ? entities_bin() : entities();
             } else if (name == "$PartitionedEntities") {
                 s = r_.error("partitioned meshes are not supported");
             } else {
@@ -93,7 +114,7 @@ private:
     struct Node {
         int64_t tag;
         Eigen::Vector3d x;
-        int64_t line;
+        int64_t line;  // ASCII: line number; binary: byte offset of the record
     };
     struct Tet {
         int64_t tag;
@@ -126,9 +147,15 @@ private:
         int64_t file_type = 0, data_size = 0;
         if (auto s = r_.get_double(0, version, "version"); !s) return s;
         if (auto s = r_.get_int(1, file_type, "file type"); !s) return s;
-        if (file_type == 1) return r_.error("binary .msh files are not supported (save as ASCII)");
-        if (file_type != 0) return r_.error("file type must be 0 (ASCII), got " + std::to_string(file_type));
+        if (file_type != 0 && file_type != 1) {
+            return r_.error("file type must be 0 (ASCII) or 1 (binary), got " + std::to_string(file_type));
+        }
         if (auto s = r_.get_int(2, data_size, "data size"); !s) return s;
+        binary_ = file_type == 1;
+        if (binary_ && data_size != 8) {
+            return r_.error("data size must be 8 (sizeof(size_t) and sizeof(double)) in a binary file, got " +
+                            std::to_string(data_size));
+        }
         if (version >= 2 && version < 3) {
             v2_ = true;
         } else if (std::abs(version - 4.1) < 1e-9) {
@@ -137,6 +164,23 @@ private:
             return r_.error("MSH 4.0 is not supported (save as MSH 4.1 or 2.2)");
         } else {
             return r_.error("unsupported MSH version " + detail::printable(r_[0]) + " (expected 2.x or 4.1)");
+        }
+        if (binary_) {
+            // The int 1 in the writer's byte order, right after the format line.
+            b_.begin("$MeshFormat");
+            int32_t one = 0;
+            if (!b_.raw(&one, sizeof one)) return b_.error("unexpected end of file, expected the binary int 1");
+            if (one != 1) {
+                b_.set_swap(true);
+                int32_t swapped = 0;
+                std::memcpy(&swapped, &one, sizeof one);
+                auto* c = reinterpret_cast<unsigned char*>(&swapped);
+                std::reverse(c, c + sizeof swapped);
+                if (swapped != 1) {
+                    return b_.error("the int after the format line is " + std::to_string(one) +
+                                    ", expected 1 in either byte order (corrupt binary file?)");
+                }
+            }
         }
         have_format_ = true;
         return expect_end("$EndMeshFormat");
@@ -160,8 +204,9 @@ private:
         for (std::size_t i = 1; i < nodes_.size(); ++i) {
             if (nodes_[i].tag == nodes_[i - 1].tag) {
                 const Node& later = nodes_[i].line > nodes_[i - 1].line ? nodes_[i] : nodes_[i - 1];
-                return Status::error(r_.path() + ":" + std::to_string(later.line) + ": duplicate node tag " +
-                                     std::to_string(later.tag));
+                const std::string where = binary_ ? ": $Nodes (binary, byte " + std::to_string(later.line) + ")"
+                                                  : ":" + std::to_string(later.line);
+                return Status::error(r_.path() + where + ": duplicate node tag " + std::to_string(later.tag));
             }
         }
         use_.assign(nodes_.size(), kUnused);
@@ -237,6 +282,82 @@ private:
         return finish_nodes();
     }
 
+    Status read_xyz_bin(Eigen::Vector3d& x) {
+        for (int c = 0; c < 3; ++c) {
+            if (auto s = b_.f64(x[c], "coordinate"); !s) return s;
+        }
+        return Status::ok();
+    }
+
+    /// Binary 2.2: ASCII node count, then per node an int tag and 3 doubles.
+    Status nodes_v2_bin() {
+        if (have_nodes_) return r_.error("second $Nodes section");
+        if (!r_.next()) return r_.eof("expected the node count");
+        int64_t n = 0;
+        if (auto s = r_.expect_size(1, "node count"); !s) return s;
+        if (auto s = r_.get_int(0, n, "node count", 0, kMaxCount); !s) return s;
+        b_.begin("$Nodes");
+        if (auto s = b_.need(n, 4 + 3 * 8, "nodes (int tag, 3 doubles)"); !s) return s;
+        nodes_.reserve(static_cast<std::size_t>(n));
+        for (int64_t k = 0; k < n; ++k) {
+            Node node{0, {}, static_cast<int64_t>(r_.offset())};
+            if (auto s = b_.i32(node.tag, "node tag", 1); !s) return s;
+            if (auto s = read_xyz_bin(node.x); !s) return s;
+            nodes_.push_back(node);
+        }
+        return finish_nodes();
+    }
+
+    /// Binary 4.1: size_t header; blocks of (int dim, int entity, int parametric,
+    /// size_t count), the block's size_t tags, then its coordinates.
+    Status nodes_v4_bin() {
+        if (have_nodes_) return r_.error("second $Nodes section");
+        b_.begin("$Nodes");
+        int64_t blocks = 0, total = 0;
+        uint64_t tag_bound = 0;
+        if (auto s = b_.u64(blocks, "block count", 0, kMaxCount); !s) return s;
+        if (auto s = b_.u64(total, "node count", 0, kMaxCount); !s) return s;
+        for (const char* bound : {"minimum node tag", "maximum node tag"}) {  // not used
+            if (!b_.raw(&tag_bound, sizeof tag_bound)) {
+                return b_.error(std::string("unexpected end of file, expected the ") + bound);
+            }
+        }
+        if (auto s = b_.need(total, 8 + 3 * 8, "nodes (size_t tag, 3 doubles)"); !s) return s;
+        nodes_.reserve(static_cast<std::size_t>(total));
+        std::vector<int64_t> tags;
+        for (int64_t blk = 0; blk < blocks; ++blk) {
+            int64_t dim = 0, entity = 0, parametric = 0, n = 0;
+            if (auto s = b_.i32(dim, "entity dimension", 0, 3); !s) return s;
+            if (auto s = b_.i32(entity, "entity tag"); !s) return s;
+            if (auto s = b_.i32(parametric, "parametric flag", 0, 1); !s) return s;
+            if (auto s = b_.u64(n, "node count", 0, kMaxCount); !s) return s;
+            if (static_cast<int64_t>(nodes_.size()) + n > total) {
+                return b_.error("node blocks hold more nodes than the $Nodes header says (" + std::to_string(total) +
+                                ")");
+            }
+            const int64_t coords = 3 + parametric * dim;
+            if (auto s = b_.need(n, 8 + coords * 8, "nodes of the block"); !s) return s;
+            tags.assign(static_cast<std::size_t>(n), 0);
+            for (auto& tag : tags) {
+                if (auto s = b_.u64(tag, "node tag", 1); !s) return s;
+            }
+            for (const int64_t tag : tags) {
+                Node node{tag, {}, static_cast<int64_t>(r_.offset())};
+                if (auto s = read_xyz_bin(node.x); !s) return s;
+                double param = 0;
+                for (int64_t p = 3; p < coords; ++p) {
+                    if (auto s = b_.f64(param, "parametric coordinate"); !s) return s;
+                }
+                nodes_.push_back(node);
+            }
+        }
+        if (static_cast<int64_t>(nodes_.size()) != total) {
+            return b_.error("$Nodes header says " + std::to_string(total) + " nodes, blocks hold " +
+                            std::to_string(nodes_.size()));
+        }
+        return finish_nodes();
+    }
+
     // ---- entities (v4.1) -------------------------------------------------------
 
     Status entities() {
@@ -295,6 +416,48 @@ private:
             return r_.error("duplicate volume entity " + std::to_string(tag));
         }
         return Status::ok();
+    }
+
+    /// Binary 4.1: size_t counts; per entity an int tag, 3 (points) or 6 doubles,
+    /// size_t + ints physical tags, and (not points) size_t + ints bounding entities.
+    Status entities_bin() {
+        if (have_entities_) return r_.error("second $Entities section");
+        if (have_elements_) return r_.error("$Entities after $Elements");
+        b_.begin("$Entities");
+        int64_t count[4] = {};
+        for (auto& c : count) {
+            if (auto s = b_.u64(c, "entity count", 0, kMaxCount); !s) return s;
+        }
+        for (int dim = 0; dim < 4; ++dim) {
+            const int64_t doubles = dim == 0 ? 3 : 6;
+            if (auto s = b_.need(count[dim], 4 + doubles * 8 + 8, "entities"); !s) return s;
+            for (int64_t k = 0; k < count[dim]; ++k) {
+                int64_t tag = 0, nphys = 0, phys = 0, first_phys = 0, nbound = 0, bound = 0;
+                double box = 0;
+                if (auto s = b_.i32(tag, "entity tag"); !s) return s;
+                for (int64_t i = 0; i < doubles; ++i) {
+                    if (auto s = b_.f64(box, "entity bounding box"); !s) return s;
+                }
+                if (auto s = b_.u64(nphys, "physical tag count", 0, kMaxCount); !s) return s;
+                if (auto s = b_.need(nphys, 4, "physical tags"); !s) return s;
+                for (int64_t i = 0; i < nphys; ++i) {
+                    if (auto s = b_.i32(phys, "physical tag"); !s) return s;
+                    if (i == 0) first_phys = phys;
+                }
+                if (dim > 0) {
+                    if (auto s = b_.u64(nbound, "bounding entity count", 0, kMaxCount); !s) return s;
+                    if (auto s = b_.need(nbound, 4, "bounding entity tags"); !s) return s;
+                    for (int64_t i = 0; i < nbound; ++i) {
+                        if (auto s = b_.i32(bound, "bounding entity tag"); !s) return s;
+                    }
+                }
+                if (dim == 3 && !volume_phys_.emplace(tag, static_cast<int32_t>(first_phys)).second) {
+                    return b_.error("duplicate volume entity " + std::to_string(tag));
+                }
+            }
+        }
+        have_entities_ = true;
+        return expect_end("$EndEntities");
     }
 
     // ---- elements ------------------------------------------------------------
@@ -374,6 +537,23 @@ private:
         return expect_end("$EndElements");
     }
 
+    /// v4.1: the attribute of the tets of an element block (see the top); checks the block.
+    Status block_attribute(int64_t dim, int64_t entity, int64_t type, int32_t& attribute) const {
+        attribute = 0;
+        const auto err = [this](const std::string& what) { return binary_ ? b_.error(what) : r_.error(what); };
+        if ((type == kTet4 || type == kTet10) && dim != 3) {
+            return err("tetrahedra in an entity of dimension " + std::to_string(dim));
+        }
+        if (type == kTet4 && have_entities_) {
+            const auto it = volume_phys_.find(entity);
+            if (it == volume_phys_.end()) {
+                return err("element block refers to unknown volume entity " + std::to_string(entity));
+            }
+            attribute = it->second;
+        }
+        return Status::ok();
+    }
+
     Status elements_v4() {
         if (auto s = begin_elements(); !s) return s;
         if (!r_.next()) return r_.eof("expected 'numEntityBlocks numElements minTag maxTag'");
@@ -397,16 +577,7 @@ private:
             }
             seen += n;
             int32_t attribute = 0;
-            if ((type == kTet4 || type == kTet10) && dim != 3) {
-                return r_.error("tetrahedra in an entity of dimension " + std::to_string(dim));
-            }
-            if (type == kTet4 && have_entities_) {
-                const auto it = volume_phys_.find(entity);
-                if (it == volume_phys_.end()) {
-                    return r_.error("element block refers to unknown volume entity " + std::to_string(entity));
-                }
-                attribute = it->second;
-            }
+            if (auto s = block_attribute(dim, entity, type, attribute); !s) return s;
             for (int64_t k = 0; k < n; ++k) {
                 if (!r_.next()) return r_.eof("expected " + std::to_string(n) + " elements in the block");
                 int64_t tag = 0;
@@ -422,7 +593,135 @@ private:
         return expect_end("$EndElements");
     }
 
+    /// Nodes per element of the `type` of the binary element block at byte `at`; error
+    /// if it has none known.
+    Status binary_type(std::size_t at, int64_t type, int64_t& nodes) const {
+        if (type == kTet10) return b_.error_at(at, "quadratic tets not supported (element type 11)");
+        nodes = nodes_of_type(type);
+        if (nodes == 0) {
+            return b_.error_at(at, "unknown element type " + std::to_string(type) +
+                                       " (a binary file's element size comes from its type)");
+        }
+        return Status::ok();
+    }
+
+    /// A binary element that starts at byte `at`: marks its nodes used, keeps it if a tet.
+    Status binary_element(std::size_t at, int64_t type, int64_t tag, const std::vector<int64_t>& node_tags,
+                          int32_t attribute) {
+        const bool tet = type == kTet4;
+        Tet t{tag, {}, attribute};
+        for (std::size_t i = 0; i < node_tags.size(); ++i) {
+            const int64_t idx = find_node(node_tags[i]);
+            if (idx < 0) {
+                return b_.error_at(at, "element " + std::to_string(tag) + " uses unknown node " +
+                                           std::to_string(node_tags[i]));
+            }
+            auto& u = use_[static_cast<std::size_t>(idx)];
+            if (tet) {
+                u = kUsedByTet;
+                t.nodes[i] = static_cast<int32_t>(idx);
+            } else if (u == kUnused) {
+                u = kUsedByOther;
+            }
+        }
+        if (tet) tets_.push_back(t);
+        return Status::ok();
+    }
+
+    /// Binary 2.2: ASCII element count, then blocks of an int header (type, count,
+    /// ntags) and per element ints: tag, ntags tags, the type's node tags.
+    Status elements_v2_bin() {
+        if (auto s = begin_elements(); !s) return s;
+        if (!r_.next()) return r_.eof("expected the element count");
+        int64_t m = 0;
+        if (auto s = r_.expect_size(1, "element count"); !s) return s;
+        if (auto s = r_.get_int(0, m, "element count", 0, kMaxCount); !s) return s;
+        b_.begin("$Elements");
+        if (auto s = b_.need(m, 8, "elements"); !s) return s;  // at least a tag and one node each
+        tets_.reserve(detail::reserve_cap(m, r_.bytes_left()));
+        std::vector<int64_t> node_tags;
+        for (int64_t seen = 0; seen < m;) {
+            int64_t type = 0, n = 0, ntags = 0, npe = 0;
+            const std::size_t header = r_.offset();
+            if (auto s = b_.i32(type, "element type"); !s) return s;
+            if (auto s = b_.i32(n, "element count of the block header", 1, m - seen); !s) return s;
+            if (auto s = b_.i32(ntags, "tag count", 0); !s) return s;
+            if (auto s = binary_type(header, type, npe); !s) return s;
+            if (auto s = b_.need(n, 4 * (1 + ntags + npe), "elements of the block"); !s) return s;
+            node_tags.assign(static_cast<std::size_t>(npe), 0);
+            for (int64_t k = 0; k < n; ++k) {
+                const std::size_t at = r_.offset();
+                int64_t tag = 0, phys = 0, other = 0;
+                if (auto s = b_.i32(tag, "element tag", 1); !s) return s;
+                for (int64_t i = 0; i < ntags; ++i) {
+                    if (auto s = b_.i32(i == 0 ? phys : other, "element tag value"); !s) return s;
+                }
+                for (auto& v : node_tags) {
+                    if (auto s = b_.i32(v, "node tag", 1); !s) return s;
+                }
+                if (auto s = binary_element(at, type, tag, node_tags, static_cast<int32_t>(phys)); !s) return s;
+            }
+            seen += n;
+        }
+        have_elements_ = true;
+        return expect_end("$EndElements");
+    }
+
+    /// Binary 4.1: size_t header; blocks of (int dim, int entity, int type, size_t
+    /// count), then per element size_t tag and node tags.
+    Status elements_v4_bin() {
+        if (auto s = begin_elements(); !s) return s;
+        b_.begin("$Elements");
+        int64_t blocks = 0, total = 0, seen = 0;
+        uint64_t tag_bound = 0;
+        if (auto s = b_.u64(blocks, "block count", 0, kMaxCount); !s) return s;
+        if (auto s = b_.u64(total, "element count", 0, kMaxCount); !s) return s;
+        for (const char* bound : {"minimum element tag", "maximum element tag"}) {  // not used
+            if (!b_.raw(&tag_bound, sizeof tag_bound)) {
+                return b_.error(std::string("unexpected end of file, expected the ") + bound);
+            }
+        }
+        if (auto s = b_.need(total, 16, "elements"); !s) return s;  // at least a tag and one node each
+        tets_.reserve(detail::reserve_cap(total, r_.bytes_left()));
+        std::vector<int64_t> node_tags;
+        for (int64_t blk = 0; blk < blocks; ++blk) {
+            int64_t dim = 0, entity = 0, type = 0, n = 0, npe = 0;
+            const std::size_t header = r_.offset();
+            if (auto s = b_.i32(dim, "entity dimension", 0, 3); !s) return s;
+            if (auto s = b_.i32(entity, "entity tag"); !s) return s;
+            if (auto s = b_.i32(type, "element type"); !s) return s;
+            if (auto s = b_.u64(n, "element count", 0, kMaxCount); !s) return s;
+            if (seen + n > total) {
+                return b_.error("element blocks hold more elements than the $Elements header says (" +
+                                std::to_string(total) + ")");
+            }
+            seen += n;
+            int32_t attribute = 0;
+            if (auto s = block_attribute(dim, entity, type, attribute); !s) return s;
+            if (auto s = binary_type(header, type, npe); !s) return s;
+            if (auto s = b_.need(n, 8 * (1 + npe), "elements of the block"); !s) return s;
+            node_tags.assign(static_cast<std::size_t>(npe), 0);
+            for (int64_t k = 0; k < n; ++k) {
+                const std::size_t at = r_.offset();
+                int64_t tag = 0;
+                if (auto s = b_.u64(tag, "element tag", 1); !s) return s;
+                for (auto& v : node_tags) {
+                    if (auto s = b_.u64(v, "node tag", 1); !s) return s;
+                }
+                if (auto s = binary_element(at, type, tag, node_tags, attribute); !s) return s;
+            }
+        }
+        if (seen != total) {
+            return b_.error("$Elements header says " + std::to_string(total) + " elements, blocks hold " +
+                            std::to_string(seen));
+        }
+        have_elements_ = true;
+        return expect_end("$EndElements");
+    }
+
     LineReader& r_;
+    BinaryValues b_;
+    bool binary_ = false;
     bool have_format_ = false, have_nodes_ = false, have_elements_ = false, have_entities_ = false;
     bool v2_ = true;
     std::vector<Node> nodes_;  // sorted by tag once $Nodes is read

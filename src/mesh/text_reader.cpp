@@ -114,6 +114,15 @@ bool LineReader::next() {
     return false;
 }
 
+bool LineReader::take_bytes(std::size_t n, std::string_view& out) {
+    if (n > text_.size() - pos_) return false;
+    out = std::string_view(text_.data() + pos_, n);
+    pos_ += n;
+    line_ += static_cast<int64_t>(std::count(out.begin(), out.end(), '\n'));
+    tokens_.clear();
+    return true;
+}
+
 Status LineReader::error(std::string_view what) const {
     return Status::error(path_ + ":" + std::to_string(std::max<int64_t>(line_, 1)) + ": " + std::string(what));
 }

@@ -53,6 +53,14 @@ public:
     [[nodiscard]] const std::string& path() const { return path_; }
     /// Bytes not yet read; an upper bound for how many records can follow.
     [[nodiscard]] std::size_t bytes_left() const { return text_.size() - pos_; }
+    /// Offset of the next unread byte from the start of the file (after next(): the
+    /// byte after the current line's newline).
+    [[nodiscard]] std::size_t offset() const { return pos_; }
+    /// Binary payloads (binary .msh): the next `n` raw bytes from offset(), which
+    /// then moves past them (the newlines among them are counted as lines, so
+    /// line() still numbers the file's lines). False, taking nothing, when fewer
+    /// than `n` bytes are left. The view stays valid while the reader lives.
+    bool take_bytes(std::size_t n, std::string_view& out);
 
     /// "<path>:<line>: <what>" for the current line.
     [[nodiscard]] Status error(std::string_view what) const;
