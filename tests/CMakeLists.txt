@@ -60,3 +60,16 @@ add_test(NAME scripts_configure
   COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/scripts/check_script_configure.sh ${CMAKE_SOURCE_DIR}
           ${CMAKE_CURRENT_BINARY_DIR}/scripts_configure)
 set_tests_properties(scripts_configure PROPERTIES TIMEOUT 300)
+
+# Soak, bounded (bench/bench_soak.cpp; the full 100,000-step run is in docs/STABILITY.md, "Soak"):
+# every shipped scene for 400 steps (4 s: past the end of every scene's drive, 2.4 s at most),
+# finite throughout, undriven scenes never above their initial energy, force-driven ones never
+# above it plus the work put in, constraint-driven ones never above their energy at the end of
+# the drive. bunny_throw gains energy (an open finding, STABILITY.md): listed, it must still
+# stay finite, and the test fails once it passes (take it off the list then).
+if(HM_BUILD_BENCH)
+  add_test(NAME soak_bounded
+    COMMAND bench_soak --steps 400 --known-gain bunny_throw.json --md ${CMAKE_CURRENT_BINARY_DIR}/soak_bounded.md)
+  set_tests_properties(soak_bounded PROPERTIES TIMEOUT 300
+    ENVIRONMENT "HM_CACHE_DIR=${CMAKE_CURRENT_BINARY_DIR}/soak_cache")
+endif()
