@@ -6,7 +6,16 @@
 #include <memory>
 
 #if defined(_WIN32)
+#ifndef WIN32_LEAN_AND_MEAN
+#define WIN32_LEAN_AND_MEAN
+#endif
+#ifndef NOMINMAX
+#define NOMINMAX  // no min/max macros over std::min / std::max
+#endif
 #include <windows.h>
+// minwindef.h's 16-bit leftovers: empty macros that would erase ActionDesc::near (scene.hpp).
+#undef near
+#undef far
 #else
 #include <dlfcn.h>
 #endif
@@ -111,7 +120,10 @@ Status load_loader(Context& ctx) {
     HMODULE lib = LoadLibraryA("vulkan-1.dll");
     if (!lib) return Status::error("vulkan: no Vulkan loader (vulkan-1.dll not found)");
     ctx.loader_library = lib;
-    ctx.gipa = reinterpret_cast<PFN_vkGetInstanceProcAddr>(GetProcAddress(lib, "vkGetInstanceProcAddr"));
+    // Through void (*)(void), the generic function pointer type (no -Wcast-function-type):
+    // FARPROC is the untyped address GetProcAddress returns for any export.
+    ctx.gipa = reinterpret_cast<PFN_vkGetInstanceProcAddr>(
+        reinterpret_cast<void (*)(void)>(GetProcAddress(lib, "vkGetInstanceProcAddr")));
 #else
 #if defined(__APPLE__)
     const char* names[] = {"libvulkan.1.dylib", "libvulkan.dylib", "libMoltenVK.dylib"};
