@@ -1,4 +1,5 @@
-// Soft position constraints of the full-space reference (CorotationalFem::add_soft_constraint):
+// Soft position constraints of the full-space reference (CorotationalFem::add_soft_constraint)
+// and of the runtime (World::add_position_constraint with k > 0):
 // a zero-length spring k [N/m] from a node to a target, integrated implicitly.
 //  * statics: a free body hanging from one soft constraint under gravity settles with the
 //    node below its target by exactly M g / k (the spring carries the whole weight: the
@@ -7,9 +8,11 @@
 //  * the step is backward Euler in the spring too: re-running the step without the spring,
 //    with the end-of-step spring force -k (x1 - p) applied as an external force, lands on
 //    the same x1;
-//  * bad arguments are refused and change nothing; on an anchored node it does nothing.
+//  * bad arguments are refused and change nothing; on an anchored node it does nothing;
+//  * the runtime's soft row is the same spring in N/m: a hung reduced body stretches it by M g / k.
 #include <doctest/doctest.h>
 
+#include "hybridmodal/hybridmodal.hpp"
 #include "hybridmodal/reference.hpp"
 #include "test_util.hpp"
 
@@ -123,4 +126,48 @@ TEST_CASE("reference soft constraint: bad arguments are refused; an anchored nod
     const Eigen::VectorXd zero = Eigen::VectorXd::Zero(3 * n);
     for (int s = 0; s < 10; ++s) REQUIRE(f.step(0.01, zero));
     CHECK(f.positions() == f.rest_positions());  // no gravity, the only spring on the anchor
+}
+
+TEST_CASE("soft position constraint: the runtime's stiffness is N/m too (a hung body stretches it by M g / k)") {
+    // The reference's spring and the runtime's soft row (World::add_position_constraint, k > 0)
+    // are the same spring: a free 2 kg box (E 1e5 Pa, 12 modes, alpha 4 /s) hung by its
+    // top-centre node (straight above the centre of mass) at dt 0.02 s settles with the node
+    // M g / k below the target in the reduced model as in the reference (measured: the reduced
+    // node 6e-5 of the stretch off, the reference 1e-14).
+    const TetMesh mesh = hmtest::box_mesh(4, 2, 2, 0.2, 0.1, 0.1);
+    SceneDesc s = hmtest::one_region_scene(1e5, 0.3, 1000, 12);
+    s.simulation.alpha = 4.0;
+    const auto model = hmtest::share(hm::bake(mesh, nullptr, s));
+    const Eigen::Vector3d top(0.1, 0.1, 0.05), g(0, -9.81, 0);
+    int node = -1;
+    for (size_t i = 0; i < model->rest_positions.size(); ++i)
+        if ((model->rest_positions[i] - top).norm() < 1e-12) node = static_cast<int>(i);
+    REQUIRE(node >= 0);
+    const double k = 1e3, h = 0.02, M = model->frame_mass;
+    CHECK(M == doctest::Approx(2.0).epsilon(1e-9));
+    const Eigen::Vector3d expect = M * g / k;
+    WorldDesc wd;
+    wd.gravity = g;
+    wd.threads = 1;
+    World world(wd);
+    BodyDesc bd;
+    bd.alpha = 4.0;
+    auto body = world.create_body(model, bd);
+    REQUIRE(body.is_ok());
+    REQUIRE(world.add_position_constraint(*body, node, top, k).is_ok());
+    for (int st = 0; st < 1000; ++st) REQUIRE(world.step(h));  // 20 s
+    std::vector<Eigen::Vector3d> x;
+    REQUIRE(world.node_positions(*body, x));
+    const Eigen::Vector3d red = x[static_cast<size_t>(node)] - top;
+    // The reference, same box, same spring, same step.
+    CorotationalFem f(mesh, soft_desc(mesh, 1e5, 1000, 4.0));
+    REQUIRE(f.status());
+    REQUIRE(f.add_soft_constraint(node, top, k).is_ok());
+    const Eigen::VectorXd fg = gravity_force(f, g);
+    for (int st = 0; st < 1000; ++st) REQUIRE(f.step(h, fg));
+    const Eigen::Vector3d ref = f.positions().segment<3>(3 * node) - top;
+    MESSAGE("M g / k " << expect.transpose() << " m; reduced node - target " << red.transpose() << "; reference "
+                       << ref.transpose());
+    CHECK((ref - expect).norm() < 1e-6 * expect.norm());
+    CHECK((red - expect).norm() < 1e-3 * expect.norm());
 }

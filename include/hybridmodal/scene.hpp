@@ -93,7 +93,7 @@ struct ActionDesc {
     // drag: position constraint on the node nearest `near`; keys = (t, x, y, z)
     Eigen::Vector3d near = Eigen::Vector3d::Zero();
     bool soft = false;
-    double stiffness = 0.0;  ///< soft drag spring [N/m per unit reduced mass]; 0 = default
+    double stiffness = 0.0;  ///< soft drag spring [N/m]; 0 = default (1000 N/m)
     // orient: orientation constraint on region `region`; keys = (t, rx, ry, rz) rotation vector [rad]
     std::string region;
     std::vector<std::array<double, 4>> keys;

@@ -200,7 +200,8 @@ public:
 
     // ---- constraints ------------------------------------------------------------
     /// Position constraint: input node `node` is at world point `target` [m].
-    /// stiffness <= 0: hard; > 0: soft spring [1/s^2 per unit reduced mass, i.e. (rad/s)^2].
+    /// stiffness <= 0: hard; > 0: soft spring of that stiffness [N/m] pulling the node to the target
+    /// (a body hung by one settles M g / k below it: tests/test_reference_soft.cpp).
     Result<ConstraintId> add_position_constraint(BodyId body, int node, const Eigen::Vector3d& target,
                                                  double stiffness = 0);
     /// Orientation constraint on a region: its modal rotation equals `rotation`
