@@ -16,6 +16,12 @@ option(HM_BUILD_BENCH "Build the benchmark programs" ON)
 option(HM_BUILD_SAMPLES "Build the samples" ON)
 option(HM_BUILD_FUZZERS "Build libFuzzer targets (needs clang)" OFF)
 option(HM_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(HM_RUNTIME_ONLY "Only hybridmodal::runtime (+ vulkan): no bake/reference, tools, tests, bench, samples" OFF)
+if(HM_RUNTIME_ONLY)
+  foreach(_opt HM_BUILD_TOOLS HM_BUILD_TESTS HM_BUILD_BENCH HM_BUILD_SAMPLES HM_BUILD_FUZZERS)
+    set(${_opt} OFF)
+  endforeach()
+endif()
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
@@ -37,34 +43,66 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   list(APPEND HM_WARNINGS -Wno-maybe-uninitialized -Wno-restrict -Wno-stringop-overflow)
 endif()
 
-# ---- library ---------------------------------------------------------------
-file(GLOB HM_CORE_SOURCES CONFIGURE_DEPENDS
-  src/mesh/*.cpp src/fem/*.cpp src/bake/*.cpp src/model/*.cpp src/scene/*.cpp
-  src/runtime/*.cpp src/backend/cpu/*.cpp src/reference/*.cpp src/contact/*.cpp)
-add_library(hybridmodal ${HM_CORE_SOURCES})
+# ---- libraries ---------------------------------------------------------------
+# Four components (docs/INTEGRATION.md), each a static library:
+#   hybridmodal::runtime    model file, world, contact, CPU backend (Eigen + Threads only)
+#   hybridmodal::vulkan     the Vulkan compute backend (-> runtime; loader loaded at run time)
+#   hybridmodal::bake       mesh readers, FEM, eigensolve, scene JSON (-> runtime; assimp, Spectra, json)
+#   hybridmodal::reference  full-space solvers, metrics, the evaluation harness and the
+#                           automatic setting choice (-> bake, runtime)
+# hybridmodal::hybridmodal links every component built (in-tree targets and existing users).
+# HM_RUNTIME_ONLY=ON configures runtime (+ vulkan) alone and looks up nothing else.
+set(HM_COMPONENT_TARGETS "")
+function(hm_component name)
+  cmake_parse_arguments(_c "" "" "SOURCES" ${ARGN})
+  add_library(hybridmodal_${name} STATIC ${_c_SOURCES})
+  add_library(hybridmodal::${name} ALIAS hybridmodal_${name})
+  set_target_properties(hybridmodal_${name} PROPERTIES EXPORT_NAME ${name})
+  target_include_directories(hybridmodal_${name}
+    PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>
+    PRIVATE ${PROJECT_SOURCE_DIR}/src)
+  target_compile_options(hybridmodal_${name} PRIVATE ${HM_WARNINGS})
+  set(HM_COMPONENT_TARGETS ${HM_COMPONENT_TARGETS} hybridmodal_${name} PARENT_SCOPE)
+endfunction()
+
+file(GLOB HM_RUNTIME_SOURCES CONFIGURE_DEPENDS
+  src/model/*.cpp src/runtime/*.cpp src/backend/cpu/*.cpp src/contact/*.cpp)
+hm_component(runtime SOURCES ${HM_RUNTIME_SOURCES})
+target_link_libraries(hybridmodal_runtime PUBLIC Eigen3::Eigen Threads::Threads)
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   # the fused basis pass (modal_pass.cpp): multiply-adds contract to FMA in its AVX2/AVX-512 paths
   set_source_files_properties(src/backend/cpu/modal_pass.cpp PROPERTIES COMPILE_OPTIONS
     "-ffp-contract=fast;-Wno-psabi")  # psabi: vector values only cross always-inlined helpers
 endif()
-add_library(hybridmodal::hybridmodal ALIAS hybridmodal)
-target_include_directories(hybridmodal
-  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>
-  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_compile_options(hybridmodal PRIVATE ${HM_WARNINGS})
-target_link_libraries(hybridmodal
-  PUBLIC Eigen3::Eigen Threads::Threads
-  PRIVATE Spectra::Spectra assimp::assimp nlohmann_json::nlohmann_json)
 
 if(HM_WITH_VULKAN)
   include(HmShaders)
-  file(GLOB HM_SHADERS CONFIGURE_DEPENDS shaders/*.comp)
-  hm_embed_shaders(hybridmodal "${HM_SHADERS}")
   file(GLOB HM_VK_SOURCES CONFIGURE_DEPENDS src/backend/vulkan/*.cpp)
-  target_sources(hybridmodal PRIVATE ${HM_VK_SOURCES})
-  target_link_libraries(hybridmodal PRIVATE Vulkan::Vulkan ${CMAKE_DL_LIBS})  # dlopen of the loader
-  target_compile_definitions(hybridmodal PUBLIC HM_HAS_VULKAN=1)
+  hm_component(vulkan SOURCES ${HM_VK_SOURCES})
+  file(GLOB HM_SHADERS CONFIGURE_DEPENDS shaders/*.comp)
+  hm_embed_shaders(hybridmodal_vulkan "${HM_SHADERS}")
+  # Headers only: the loader is dlopen'ed at run time, so users need no Vulkan SDK.
+  target_link_libraries(hybridmodal_vulkan PUBLIC hybridmodal_runtime
+    PRIVATE $<BUILD_INTERFACE:Vulkan::Headers> ${CMAKE_DL_LIBS})
+  target_compile_definitions(hybridmodal_vulkan PUBLIC HM_HAS_VULKAN=1)
 endif()
+
+if(NOT HM_RUNTIME_ONLY)
+  file(GLOB HM_BAKE_SOURCES CONFIGURE_DEPENDS src/mesh/*.cpp src/fem/*.cpp src/bake/*.cpp src/scene/*.cpp)
+  hm_component(bake SOURCES ${HM_BAKE_SOURCES})
+  # Spectra and nlohmann_json are header-only: build-tree only, not asked of users.
+  target_link_libraries(hybridmodal_bake PUBLIC hybridmodal_runtime PRIVATE assimp::assimp
+    $<BUILD_INTERFACE:Spectra::Spectra> $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
+
+  file(GLOB HM_REFERENCE_SOURCES CONFIGURE_DEPENDS src/reference/*.cpp src/evaluation/*.cpp)
+  hm_component(reference SOURCES ${HM_REFERENCE_SOURCES})
+  target_link_libraries(hybridmodal_reference PUBLIC hybridmodal_bake hybridmodal_runtime
+    PRIVATE $<BUILD_INTERFACE:Spectra::Spectra> $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
+endif()
+
+add_library(hybridmodal INTERFACE)
+add_library(hybridmodal::hybridmodal ALIAS hybridmodal)
+target_link_libraries(hybridmodal INTERFACE ${HM_COMPONENT_TARGETS})
 
 # ---- renderer of the tools (`hybridmodal render`, the viewer; not installed) ------
 if(HM_WITH_VULKAN AND HM_BUILD_TOOLS)
@@ -124,17 +162,21 @@ if(HM_WITH_VULKAN AND HM_BUILD_TOOLS AND TARGET hybridmodal_render)
 endif()
 
 # ---- install + package config -----------------------------------------------
+# find_package(hybridmodal REQUIRED COMPONENTS runtime [vulkan] [bake] [reference]); no
+# COMPONENTS: every component installed.
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
-install(TARGETS hybridmodal EXPORT hybridmodalTargets
+set(HM_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/hybridmodal)
+string(REPLACE "hybridmodal_" "" HM_COMPONENTS "${HM_COMPONENT_TARGETS}")
+install(TARGETS ${HM_COMPONENT_TARGETS} hybridmodal EXPORT hybridmodalTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY include/hybridmodal DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-install(EXPORT hybridmodalTargets NAMESPACE hybridmodal:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/hybridmodal)
+install(EXPORT hybridmodalTargets NAMESPACE hybridmodal:: DESTINATION ${HM_INSTALL_CMAKEDIR})
 configure_package_config_file(cmake/hybridmodalConfig.cmake.in
-  ${CMAKE_CURRENT_BINARY_DIR}/hybridmodalConfig.cmake INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/hybridmodal)
+  ${CMAKE_CURRENT_BINARY_DIR}/hybridmodalConfig.cmake INSTALL_DESTINATION ${HM_INSTALL_CMAKEDIR})
 write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/hybridmodalConfigVersion.cmake COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/hybridmodalConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/hybridmodalConfigVersion.cmake
-  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/hybridmodal)
+  DESTINATION ${HM_INSTALL_CMAKEDIR})
 
 # ---- tests, benchmarks, fuzzers -----------------------------------------------
 if(HM_BUILD_TESTS)

@@ -9,13 +9,17 @@ endif()
 
 set(HM_FUZZ_FLAGS -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
 
-# The library under test gets coverage instrumentation (so libFuzzer can steer
+# The libraries under test (every component) get coverage instrumentation (so libFuzzer can steer
 # into it) and ASan/UBSan. Everything that links it then needs the sanitizer
 # runtimes, hence the interface link option.
-target_compile_options(hybridmodal PRIVATE -fsanitize=fuzzer-no-link)
+foreach(_lib IN LISTS HM_COMPONENT_TARGETS)
+  target_compile_options(${_lib} PRIVATE -fsanitize=fuzzer-no-link)
+endforeach()
 if(NOT HM_SANITIZE)
-  target_compile_options(hybridmodal PRIVATE
-    -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  foreach(_lib IN LISTS HM_COMPONENT_TARGETS)
+    target_compile_options(${_lib} PRIVATE
+      -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  endforeach()
   target_link_options(hybridmodal INTERFACE $<BUILD_INTERFACE:-fsanitize=address,undefined>)
 endif()
 

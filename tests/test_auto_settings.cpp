@@ -1,20 +1,17 @@
-// Automatic settings (src/cli/auto_settings.*): the chosen setting, re-run
+// Automatic settings (hybridmodal/auto_settings.hpp, library hybridmodal::reference): the chosen setting, re-run
 // from scratch, meets the error budget it was given, on a scene no other test
 // tuned (a squat 0.6 x 0.15 x 0.1 m box of a stiffer, lighter material than the
 // bar scenes, E 3 MPa, nu 0.35, rho 800, gravity plus a short sideways push on its
 // free end; the end moves ~3 cm, so the mode count, not warping, sets the error).
-//
-// The CLI sources are not in a library, so this test compiles the two files
-// it needs into itself (they do not depend on CLI11).
 #include <doctest/doctest.h>
 
-#include "cli/scene_runner.cpp"   // NOLINT(bugprone-suspicious-include)
-#include "cli/auto_settings.cpp"  // NOLINT(bugprone-suspicious-include)
-#include "cli/reference_drive.cpp"  // NOLINT(bugprone-suspicious-include)
+#include <nlohmann/json.hpp>
+
+#include "hybridmodal/auto_settings.hpp"
 #include "test_util.hpp"
 
 using namespace hm;
-using namespace hm::cli;
+using namespace hm::eval;
 
 namespace {
 

@@ -133,6 +133,7 @@ public:
     /// Static triangle mesh (see TriangleMeshSdf::build for the errors).
     static Result<Collider> mesh(const SurfaceMesh& surface, const ContactMaterial& material = {});
     /// Reads the mesh with read_surface (OBJ, OFF, PLY, STL, ...); errors name the path.
+    /// Defined in hybridmodal::bake (the mesh readers); the runtime alone builds with mesh().
     static Result<Collider> mesh_file(const std::string& path, const ContactMaterial& material = {});
 
     [[nodiscard]] ColliderType type() const { return type_; }
@@ -178,6 +179,7 @@ private:
 };
 
 /// Builds the collider a scene describes (reads the mesh file of a "mesh" collider).
+/// In hybridmodal::bake, as mesh_file.
 Result<Collider> make_collider(const ColliderDesc& desc);
 
 /// Rotation matrix of a rotation vector [rad] (axis * angle); identity for zero.

@@ -2,6 +2,8 @@
 //
 // Readers validate everything they read and return a one-line error naming the
 // file and the line or element on bad input. They never throw or abort.
+// The readers, validate_tet_mesh and make_box_tet_mesh are in hybridmodal::bake; the types
+// and boundary_faces are in hybridmodal::runtime (which never links a mesh reader).
 #pragma once
 #include <array>
 #include <cstdint>

@@ -22,10 +22,11 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "cli/scene_runner.hpp"
+#include "hybridmodal/evaluation.hpp"
 #include "cli/trade_commands.hpp"
 
 namespace hm::cli {
+using namespace hm::eval;  // the evaluation harness (library hybridmodal::reference)
 namespace {
 
 // Kinetic + elastic energy may exceed the work of gravity and forces by this factor before the

@@ -8,11 +8,13 @@
 #include <fstream>
 #include <iostream>
 
-#include "cli/auto_settings.hpp"
+#include "evaluation/auto_settings_json.hpp"
+#include "hybridmodal/auto_settings.hpp"
 #include "cli/commands.hpp"
 #include "cli/trade_commands.hpp"
 
 namespace hm::cli {
+using namespace hm::eval;  // the evaluation harness (library hybridmodal::reference)
 namespace {
 
 struct AutoArgs {

@@ -5,11 +5,13 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
-#include "cli/auto_settings.hpp"
+#include "evaluation/auto_settings_json.hpp"
+#include "hybridmodal/auto_settings.hpp"
 #include "cli/commands.hpp"
 #include "hybridmodal/bake.hpp"
 
 namespace hm::cli {
+using namespace hm::eval;  // the evaluation harness (library hybridmodal::reference)
 namespace {
 
 struct BakeArgs {
@@ -24,7 +26,7 @@ struct BakeArgs {
 };
 
 // --error-budget / --frame-budget-ms: measure against the full-space reference and
-// pick the modes, render path and interface cap (cli/auto_settings.hpp).
+// pick the modes, render path and interface cap (hybridmodal/auto_settings.hpp).
 int run_budget_bake(const BakeArgs& a) {
     auto c = SceneCase::load(a.input);
     if (!c) {

@@ -24,7 +24,7 @@
 #include <sstream>
 
 #include "cli/commands.hpp"
-#include "cli/scene_runner.hpp"
+#include "hybridmodal/evaluation.hpp"
 #include "cli/trade_commands.hpp"
 #include "hybridmodal/hybridmodal.hpp"
 #ifdef HM_HAS_VULKAN
@@ -32,6 +32,7 @@
 #endif
 
 namespace hm::cli {
+using namespace hm::eval;  // the evaluation harness (library hybridmodal::reference)
 namespace {
 
 using Clock = std::chrono::steady_clock;

@@ -14,10 +14,11 @@
 
 #include "cli/commands.hpp"
 #include "cli/plot_png.hpp"
-#include "cli/scene_runner.hpp"
+#include "hybridmodal/evaluation.hpp"
 #include "cli/trade_commands.hpp"
 
 namespace hm::cli {
+using namespace hm::eval;  // the evaluation harness (library hybridmodal::reference)
 namespace {
 
 struct TradeArgs {

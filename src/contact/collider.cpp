@@ -1,5 +1,6 @@
 // hybridmodal — kinematic colliders: construction, validation, pose, point and swept
 // queries (colliders.hpp, docs/CONTACT.md). Lengths in metres, time in seconds.
+// Built from files (Collider::mesh_file, make_collider): scene/collider_file.cpp (bake).
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -143,13 +144,6 @@ Result<Collider> Collider::mesh(const SurfaceMesh& surface, const ContactMateria
     return c;
 }
 
-Result<Collider> Collider::mesh_file(const std::string& path, const ContactMaterial& material) {
-    if (path.empty()) return Status::error("mesh collider: empty mesh file path");
-    auto surface = read_surface(path);  // errors name the path
-    if (!surface) return surface.status();
-    return mesh(*surface, material);
-}
-
 Status Collider::set_material(const ContactMaterial& m) {
     if (auto s = validate_contact_material(m, std::string(collider_type_name(type_)) + " collider: set_material"); !s)
         return s;
@@ -236,20 +230,6 @@ SweepQuery Collider::sweep(const Eigen::Vector3d& x0, const Eigen::Vector3d& x1,
     out.at = q1.phi < q0.phi ? q1 : q0;
     out.contact = q0.phi < margin || q1.phi < margin;
     return out;
-}
-
-Result<Collider> make_collider(const ColliderDesc& d) {
-    const ContactMaterial m{d.friction, d.restitution};
-    Result<Collider> c = Status::error("");
-    switch (d.type) {
-        case ColliderDesc::Type::Plane: c = Collider::plane(d.point, d.normal, m); break;
-        case ColliderDesc::Type::Sphere: c = Collider::sphere(d.center, d.radius, m); break;
-        case ColliderDesc::Type::Box: c = Collider::box(d.center, d.half_extents, d.rotation, m); break;
-        case ColliderDesc::Type::Capsule: c = Collider::capsule(d.a, d.b, d.radius, m); break;
-        case ColliderDesc::Type::Mesh: c = Collider::mesh_file(d.path, m); break;
-    }
-    if (!c && !d.where.empty()) return Status::error(d.where + ": " + c.message());
-    return c;
 }
 
 }  // namespace hm

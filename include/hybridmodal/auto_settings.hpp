@@ -1,4 +1,4 @@
-// Automatic choice of the reduced settings of a scene ("model only what a
+// hybridmodal — automatic choice of the reduced settings of a scene ("model only what a
 // scene requires"): given an error budget (RMS node error vs the full-space
 // co-rotational reference, as a fraction of the bbox diagonal, mean over the
 // run) or a frame budget (ms per frame), pick the mode count, the
@@ -19,17 +19,16 @@
 //  * Constrained-node cap (scenes with interfaces): candidates 1, 2, 4, 8 and
 //    the default; the one with the lowest max(RMS error, boundary deviation)
 //    that keeps >= max(6, k/4) free DOFs and meets the budget.
-// No CLI11 here (the tests include the .cpp).
+// Library hybridmodal::reference (an asset pipeline calls choose_settings without the
+// tool; `hybridmodal autobake` and `bake --error-budget/--frame-budget-ms` call it too).
 #pragma once
 #include <functional>
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
+#include "hybridmodal/evaluation.hpp"
 
-#include "cli/scene_runner.hpp"
-
-namespace hm::cli {
+namespace hm::eval {
 
 struct AutoBudget {
     double error = -1;     ///< > 0: RMS node error budget (fraction of the bbox diagonal)
@@ -89,6 +88,8 @@ std::vector<ModeResolution> mode_resolution(const Model& m, double dt);
 /// Measures and chooses. Errors only when the scene cannot be baked or run at all.
 Result<AutoChoice> choose_settings(const SceneCase& c, const AutoBudget& budget, const AutoOptions& o = {});
 
-nlohmann::json to_json(const AutoChoice& c);
+/// The choice as the JSON report `hybridmodal autobake` prints (budget, choice, measured,
+/// resolution, points, notes), `indent` spaces per level (-1: one line).
+std::string to_json_text(const AutoChoice& c, int indent = 2);
 
-}  // namespace hm::cli
+}  // namespace hm::eval

@@ -1,7 +1,8 @@
+// hybridmodal — the evaluation harness (library hybridmodal::reference).
 // Runs a scene (its actions, as `hybridmodal simulate` does) with the reduced
 // model under a set of "knobs", and the same scene with the full-space
-// co-rotational reference, and compares the two. Used by `tradeoff`,
-// `autobake` and `atlas`. No CLI11 here: the tests include this file's .cpp.
+// co-rotational reference, and compares the two. Used by the automatic setting
+// choice (auto_settings.hpp) and the tool's `tradeoff`, `autobake` and `atlas`.
 //
 // How the reference sees the actions (the reduced run applies them as the scene says):
 //  * force: the same world force on the same nodes, same frames;
@@ -32,7 +33,7 @@
 #include "hybridmodal/metrics.hpp"
 #include "hybridmodal/reference.hpp"
 
-namespace hm::cli {
+namespace hm::eval {
 
 /// A scene with its meshes loaded once.
 struct SceneCase {
@@ -166,9 +167,9 @@ double max_node_rotation(const Model& m, const Eigen::VectorXd& q, bool deformab
 
 const char* integrator_name(Integrator i);
 
-}  // namespace hm::cli
+}  // namespace hm::eval
 
-namespace hm::cli {
+namespace hm::eval {
 
 /// One knob setting measured: baked, run, compared with the reference at its dt.
 struct Measured {
@@ -214,4 +215,4 @@ private:
     std::function<void(const std::string&)> log_;
 };
 
-}  // namespace hm::cli
+}  // namespace hm::eval

@@ -1,5 +1,7 @@
-// Automatic choice of reduced settings (see auto_settings.hpp).
-#include "cli/auto_settings.hpp"
+// Automatic choice of reduced settings (see hybridmodal/auto_settings.hpp).
+#include "hybridmodal/auto_settings.hpp"
+
+#include "evaluation/auto_settings_json.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -7,7 +9,7 @@
 #include <set>
 #include <sstream>
 
-namespace hm::cli {
+namespace hm::eval {
 
 std::vector<ModeResolution> mode_resolution(const Model& m, double dt) {
     std::vector<ModeResolution> out;
@@ -257,4 +259,6 @@ nlohmann::json to_json(const AutoChoice& c) {
     return j;
 }
 
-}  // namespace hm::cli
+std::string to_json_text(const AutoChoice& c, int indent) { return to_json(c).dump(indent); }
+
+}  // namespace hm::eval

@@ -9,7 +9,7 @@
 #include "hybridmodal/reference.hpp"
 #include "hybridmodal/scene.hpp"
 
-namespace hm::cli {
+namespace hm::eval {
 
 /// One orient action on a rigid region of the reference's mesh.
 struct RigidDrive {
@@ -36,4 +36,4 @@ std::vector<RigidDrive> rigid_drives(const SceneDesc& scene, const TetMesh& mesh
 /// about the pivot node instead where one is set.
 void apply_rigid_drives(reference::CorotationalFem& ref, const std::vector<RigidDrive>& drives, double t0, double t1);
 
-}  // namespace hm::cli
+}  // namespace hm::eval

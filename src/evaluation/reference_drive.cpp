@@ -1,10 +1,10 @@
 // Orient actions in the full-space reference (see reference_drive.hpp).
-#include "cli/reference_drive.hpp"
+#include "evaluation/reference_drive.hpp"
 
 #include <Eigen/Geometry>
 #include <set>
 
-namespace hm::cli {
+namespace hm::eval {
 namespace {
 
 Eigen::Matrix3d rotation(const Eigen::Vector3d& w) {
@@ -87,4 +87,4 @@ void apply_rigid_drives(reference::CorotationalFem& ref, const std::vector<Rigid
     ref.set_state(x, v);
 }
 
-}  // namespace hm::cli
+}  // namespace hm::eval

@@ -1,8 +1,8 @@
-// Scene runner for tradeoff / autobake / atlas (see scene_runner.hpp).
+// Scene runner of the evaluation harness (see hybridmodal/evaluation.hpp).
 // The action handling is copied from cmd_simulate.cpp (not shared with it).
-#include "cli/scene_runner.hpp"
+#include "hybridmodal/evaluation.hpp"
 
-#include "cli/reference_drive.hpp"
+#include "evaluation/reference_drive.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -10,7 +10,7 @@
 #include <filesystem>
 #include <sstream>
 
-namespace hm::cli {
+namespace hm::eval {
 namespace {
 
 using Clock = std::chrono::steady_clock;
@@ -272,11 +272,11 @@ Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const 
                 if (l.a->type == ActionDesc::Type::Force) {
                     if (t0 >= l.a->start && t0 < l.a->end)
                         for (int nd : l.nodes) {
-                            world.add_node_force(*body, nd, l.a->force);
+                            if (auto st = world.add_node_force(*body, nd, l.a->force); !st) return st;
                             applied.emplace_back(nd, l.a->force);
                         }
-                } else {
-                    world.set_constraint_target(l.c, eval_keys(l.a->keys, t1));
+                } else if (auto st = world.set_constraint_target(l.c, eval_keys(l.a->keys, t1)); !st) {
+                    return st;
                 }
             }
             if (o.per_frame) o.per_frame(world, *body, s, t1);
@@ -289,7 +289,7 @@ Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const 
                 break;
             }
             const auto c1 = Clock::now();
-            world.get_state(*body, q, v);
+            if (auto gs = world.get_state(*body, q, v); !gs) return gs;
             ReconstructBatch batch;
             batch.model = &m;
             batch.target = ReconstructTarget::Render;
@@ -322,7 +322,7 @@ Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const 
                 run.failure = "step " + std::to_string(s) + ": non-finite reduced state";
                 break;
             }
-            world.node_positions(*body, x);
+            if (auto np = world.node_positions(*body, x); !np) return np;
             if (!finite_vec(x)) {
                 run.finite = false;
                 run.failure = "step " + std::to_string(s) + ": non-finite positions";
@@ -573,9 +573,9 @@ Result<Comparison> compare(const Model& m, const ReducedRun& a, const ReferenceR
     return c;
 }
 
-}  // namespace hm::cli
+}  // namespace hm::eval
 
-namespace hm::cli {
+namespace hm::eval {
 
 Evaluator::Evaluator(const SceneCase& c, int frames, int timing_reps) : c_(c), frames_(frames), reps_(timing_reps) {
     for (const auto& a : c.scene.actions) orient_ = orient_ || a.type == ActionDesc::Type::Orient;
@@ -696,4 +696,4 @@ Measured Evaluator::measure(const Knobs& k, bool record_render) {
     return out;
 }
 
-}  // namespace hm::cli
+}  // namespace hm::eval
