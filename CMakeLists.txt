@@ -128,7 +128,6 @@ if(HM_BUILD_TOOLS)
   if(TARGET hybridmodal_render)
     target_link_libraries(hybridmodal_cli PRIVATE hybridmodal_render)
   endif()
-  install(TARGETS hybridmodal_cli RUNTIME DESTINATION bin)
 endif()
 
 # ---- PNG files of the tools: the one stb_image_write copy (src/util/png_write.cpp),
@@ -163,13 +162,19 @@ endif()
 
 # ---- install + package config -----------------------------------------------
 # find_package(hybridmodal REQUIRED COMPONENTS runtime [vulkan] [bake] [reference]); no
-# COMPONENTS: every component installed.
+# COMPONENTS: every component installed. With the tool installed, the package also gives
+# hybridmodal::tool and hybridmodal_bake() (cmake/hybridmodalBake.cmake).
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 set(HM_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/hybridmodal)
 string(REPLACE "hybridmodal_" "" HM_COMPONENTS "${HM_COMPONENT_TARGETS}")
 install(TARGETS ${HM_COMPONENT_TARGETS} hybridmodal EXPORT hybridmodalTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+if(TARGET hybridmodal_cli)
+  set_target_properties(hybridmodal_cli PROPERTIES EXPORT_NAME tool)
+  install(TARGETS hybridmodal_cli EXPORT hybridmodalTargets RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  install(FILES cmake/hybridmodalBake.cmake DESTINATION ${HM_INSTALL_CMAKEDIR})
+endif()
 install(DIRECTORY include/hybridmodal DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(EXPORT hybridmodalTargets NAMESPACE hybridmodal:: DESTINATION ${HM_INSTALL_CMAKEDIR})
 configure_package_config_file(cmake/hybridmodalConfig.cmake.in

@@ -17,13 +17,16 @@ JOBS="$(nproc)"
 cmake --build "$B" -j"$JOBS"
 # --no-tests=error: a folder configured without tests fails here instead of passing.
 ctest --test-dir "$B" --output-on-failure --no-tests=error
-# Installed package: find_package(hybridmodal) from a consumer project.
-rm -rf "$B/install" "$B/consumer"
+# Installed package: a consumer project bakes a scene with hybridmodal_bake() and links
+# hybridmodal::runtime alone; the runtime pulls in no assimp/Spectra; edits rebake.
+rm -rf "$B/install" "$B/consumer" "$B/bake_rebuild"
 cmake --install "$B" --prefix "$B/install" >/dev/null
 case "$B" in /*) prefix="$B/install" ;; *) prefix="$PWD/$B/install" ;; esac
 cmake -S tests/consumer -B "$B/consumer" -DCMAKE_PREFIX_PATH="$prefix" >/dev/null
 cmake --build "$B/consumer" -j"$JOBS"
 "$B/consumer/consumer"
+./tests/scripts/check_runtime_deps.sh "$prefix" "$B/consumer/consumer"
+./tests/scripts/check_bake_rebuild.sh "$prefix" "${prefix%/install}/bake_rebuild" "$PWD"
 if [ "${HM_SKIP_SLOW:-0}" != "1" ]; then
   ./scripts/sanitize.sh 30
 fi

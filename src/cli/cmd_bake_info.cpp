@@ -8,6 +8,7 @@
 #include "evaluation/auto_settings_json.hpp"
 #include "hybridmodal/auto_settings.hpp"
 #include "cli/commands.hpp"
+#include "cli/depfile.hpp"
 #include "hybridmodal/bake.hpp"
 
 namespace hm::cli {
@@ -16,6 +17,7 @@ namespace {
 
 struct BakeArgs {
     std::string input, output;
+    std::string depfile;  ///< --depfile: Make-style list of the files the bake read (cli/depfile.hpp)
     double E = 1e6, nu = 0.45, rho = 1000;
     int modes = 20;
     std::vector<double> anchor_boxes;
@@ -45,6 +47,12 @@ int run_budget_bake(const BakeArgs& a) {
     if (auto st = save_model(*ch->model, a.output); !st) {
         std::cerr << "hybridmodal bake: " << st.message() << "\n";
         return 1;
+    }
+    if (!a.depfile.empty()) {
+        if (auto st = write_depfile(a.depfile, a.output, scene_input_files(c->scene)); !st) {
+            std::cerr << "hybridmodal bake: " << st.message() << "\n";
+            return 1;
+        }
     }
     std::cout << to_json(*ch).dump(2) << "\n";
     if (!ch->budget_met) {
@@ -121,6 +129,12 @@ int run_bake(const BakeArgs& a) {
     if (auto st = save_model(*model, a.output); !st) {
         std::cerr << "hybridmodal bake: " << st.message() << "\n";
         return 1;
+    }
+    if (!a.depfile.empty()) {
+        if (auto st = write_depfile(a.depfile, a.output, scene_input_files(scene)); !st) {
+            std::cerr << "hybridmodal bake: " << st.message() << "\n";
+            return 1;
+        }
     }
     std::cout << "baked " << a.output << ": " << model->rest_positions.size() << " nodes, " << model->tets.size()
               << " tets, " << model->regions.size() << " regions, " << model->total_modes << " modes, "
@@ -230,6 +244,8 @@ void add_bake(CLI::App& app, int& rc) {
     c->add_option("--frames", a->frames, "with a budget: frames of the scene to measure (default 100)");
     c->add_option("--reps", a->reps, "with a budget: timing repetitions (default 3)");
     c->add_flag("-q,--quiet", a->quiet, "no progress output");
+    c->add_option("--depfile", a->depfile,
+                  "write a Make-style depfile: OUTPUT: the scene and every mesh/surface/collider file it reads");
     c->callback([a, &rc] { rc = run_bake(*a); });
 }
 
