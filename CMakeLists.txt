@@ -42,6 +42,7 @@ set(HM_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wno-deprecated-copy)
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   list(APPEND HM_WARNINGS -Wno-maybe-uninitialized -Wno-restrict -Wno-stringop-overflow)
 endif()
+include(HmChecks)  # HM_WERROR (-Werror on HM_WARNINGS), HM_TSAN (cmake/HmChecks.cmake)
 
 # ---- libraries ---------------------------------------------------------------
 # Four components (docs/INTEGRATION.md), each a static library:
