@@ -842,7 +842,7 @@ TEST_CASE("scene: randomized mutations never crash and give one-line messages") 
                     break;
             }
         }
-        check(t);
+        (void)check(t);  // a mutated text: check() counts and checks it; the scene itself is not used
     }
     MESSAGE("randomized: " << ok << " parsed, " << failed << " rejected");
     CHECK(failed > 0);
