@@ -228,8 +228,10 @@ Outcome run_case(const Case& k) {
     RunOptions ro;
     ro.frames = k.steps;
     ro.per_frame = [&](World& w, BodyId, int, double t1) {
+        // (void): the drive's own live constraints and finite targets (a rotation of rest
+        // positions): set_constraint_target fails only for a bad handle or a non-finite target.
         for (size_t j = 0; j < drive_c.size(); ++j)
-            w.set_constraint_target(drive_c[j], centroid + block_rotation(t1) * (m.rest_positions[constrained_nodes[j]] - centroid));
+            (void)w.set_constraint_target(drive_c[j], centroid + block_rotation(t1) * (m.rest_positions[constrained_nodes[j]] - centroid));
     };
     ro.measure_w = true;
     ro.normals = true;
