@@ -1,3 +1,20 @@
+# HM_TSAN (scripts/configure.sh tsan): one small binary of the tests that run threads (the
+# worker pool, the world's parallel stepping with 1/2 threads and an engine parallel_for, the
+# batched modal pass and reconstruction), built and run by scripts/sanitize.sh under
+# ThreadSanitizer. Nothing else is built in that folder: a TSan build of every test costs
+# more CI time than it finds.
+if(HM_TSAN)
+  add_executable(hm_tsan_tests main.cpp test_worker_pool.cpp test_determinism.cpp test_modal_pass.cpp)
+  target_include_directories(hm_tsan_tests PRIVATE ${CMAKE_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_options(hm_tsan_tests PRIVATE ${HM_WARNINGS})
+  # the components these tests use: no reference solvers to build
+  target_link_libraries(hm_tsan_tests PRIVATE hybridmodal_bake hybridmodal_runtime doctest::doctest)
+  add_test(NAME hm_tsan_tests COMMAND hm_tsan_tests)
+  set_tests_properties(hm_tsan_tests PROPERTIES TIMEOUT 1500
+    ENVIRONMENT "TSAN_OPTIONS=halt_on_error=1 second_deadlock_stack=1")
+  return()
+endif()
+
 file(GLOB HM_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 if(HM_WITH_VULKAN)
   file(GLOB HM_VK_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/vk/test_*.cpp)
