@@ -15,7 +15,9 @@ for f in mesh scene model; do
   mkdir -p "$A"/corpus/$f
   # No pipe into tail: its status would hide a fuzzer's crash (sh has no pipefail).
   rc=0
-  TMPDIR=/dev/shm "$A"/fuzz/fuzz_$f -max_total_time="$SECS" -timeout=10 -rss_limit_mb=2048 \
+  dict=""  # the fuzzer's keyword dictionary where it has one (fuzz/scene.dict)
+  if [ -f fuzz/$f.dict ]; then dict="-dict=fuzz/$f.dict"; fi
+  TMPDIR=/dev/shm "$A"/fuzz/fuzz_$f -max_total_time="$SECS" -timeout=10 -rss_limit_mb=2048 $dict \
     -print_final_stats=0 "$A"/corpus/$f fuzz/corpus/$f > "$A/fuzz_$f.log" 2>&1 || rc=$?
   tail -2 "$A/fuzz_$f.log"
   if [ "$rc" -ne 0 ]; then
