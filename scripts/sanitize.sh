@@ -1,7 +1,9 @@
 #!/bin/sh
 # Sanitizer + fuzzing pass: one clang build with ASan/UBSan (library also
 # instrumented for libFuzzer), runs the whole CPU test suite under the
-# sanitizers, then every fuzzer for a bounded time (seconds, default 30).
+# sanitizers, then every fuzzer for a bounded time (seconds, default 30); with
+# HM_RUN_TSAN=1 then a second clang build with ThreadSanitizer of the library and the
+# threading tests (hm_tsan_tests: worker pool, parallel world stepping, batched modal pass).
 set -eu
 cd "$(dirname "$0")/.."
 SECS="${1:-30}"
@@ -25,4 +27,14 @@ for f in mesh scene model; do
     exit 1
   fi
 done
+# ThreadSanitizer (HM_RUN_TSAN=1; not yet on by default: docs/CHECKS.md): folder
+# $HM_TSAN_BUILD_DIR, default build-tsan (scripts/configure.sh tsan builds the library and
+# tests/hm_tsan_tests only). Any report fails the run.
+if [ "${HM_RUN_TSAN:-0}" = "1" ]; then
+  T="${HM_TSAN_BUILD_DIR:-build-tsan}"
+  HM_BUILD_DIR="$T" ./scripts/configure.sh tsan
+  cmake --build "$T" -j"$(nproc)" --target hm_tsan_tests
+  TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" "$T/tests/hm_tsan_tests"
+  echo "ThreadSanitizer: clean"
+fi
 echo "sanitizers and fuzzers: clean"
