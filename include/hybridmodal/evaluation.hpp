@@ -122,7 +122,8 @@ struct ReferenceRun {
     double median_step_ms = 0;
     bool finite = true;
     std::string failure;
-    int drags = 0;
+    int drags = 0;                  ///< hard drags (held on their targets by a solved point force)
+    int soft_drags = 0;             ///< soft drags: springs of the drag's stiffness [N/m] (CorotationalFem soft constraints)
     int orients_skipped = 0;        ///< orient actions the reference left out (deformable region, anchored rigid part, free body)
     int orients_driven = 0;         ///< orient actions on rigid regions, driven rigidly with free translation
     int compliance_updates = 0;     ///< drag compliance measurements (3 trial solves per dragged node each)

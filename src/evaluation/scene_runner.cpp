@@ -34,6 +34,9 @@ Eigen::Isometry3d initial_transform(const SceneDesc& scene, const Model& m) {
     return T;
 }
 
+// Stiffness [N/m] of a soft drag: the scene's, else the default (as SceneActions, simulate).
+double soft_drag_stiffness(const ActionDesc& a) { return a.stiffness > 0 ? a.stiffness : 1e3; }
+
 int nearest_node(const std::vector<Eigen::Vector3d>& X, const Eigen::Vector3d& p) {
     int best = 0;
     for (size_t i = 0; i < X.size(); ++i)
@@ -241,7 +244,7 @@ Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const 
             } else if (act.type == ActionDesc::Type::Drag) {
                 const int best_node = nearest_node(m.rest_positions, act.near);
                 l.nodes.push_back(best_node);
-                const double ks = act.soft ? (act.stiffness > 0 ? act.stiffness : 1e3) : 0.0;
+                const double ks = act.soft ? soft_drag_stiffness(act) : 0.0;
                 auto cid = world.add_position_constraint(*body, best_node, eval_keys(act.keys, 0.0), ks);
                 if (!cid) return cid.status();
                 l.c = *cid;
@@ -418,6 +421,7 @@ Result<ReferenceRun> run_reference(const SceneCase& c, const std::vector<int32_t
     };
     std::vector<std::pair<const ActionDesc*, std::vector<int>>> forces;
     std::vector<Drag> drags;
+    std::vector<std::pair<const ActionDesc*, size_t>> soft;  // soft drags: springs of the reference
     for (const auto& act : scene.actions) {
         if (act.type == ActionDesc::Type::Force) {
             std::vector<int> nodes;
@@ -425,7 +429,16 @@ Result<ReferenceRun> run_reference(const SceneCase& c, const std::vector<int32_t
                 if (act.box.contains(c.mesh.nodes[i])) nodes.push_back(i);
             forces.emplace_back(&act, std::move(nodes));
         } else if (act.type == ActionDesc::Type::Drag) {
-            drags.push_back({&act, nearest_node(c.mesh.nodes, act.near)});
+            const int node = nearest_node(c.mesh.nodes, act.near);
+            if (!act.soft) {
+                drags.push_back({&act, node});
+                continue;
+            }
+            // A soft drag is the reduced run's spring here too (same node, stiffness [N/m] and
+            // target at the end of each step), not a hard constraint (reference.hpp).
+            auto id = ref.add_soft_constraint(node, eval_keys(act.keys, 0.0), soft_drag_stiffness(act));
+            if (!id) return Status::error("run_reference: soft drag: " + id.message());
+            soft.emplace_back(&act, *id);
         }
     }
     // Orient actions on rigid regions: driven rigidly with free translation (reference_drive.hpp).
@@ -435,6 +448,7 @@ Result<ReferenceRun> run_reference(const SceneCase& c, const std::vector<int32_t
             if (std::find(d.nodes.begin(), d.nodes.end(), dr.node) != d.nodes.end()) d.pivot = dr.node;
     out.orients_driven = static_cast<int>(orients.size());
     out.drags = static_cast<int>(drags.size());
+    out.soft_drags = static_cast<int>(soft.size());
     Eigen::VectorXd fg(3 * n);
     for (int i = 0; i < n; ++i) fg.segment<3>(3 * i) = ref.lumped_mass()[i] * scene.simulation.gravity;
 
@@ -459,6 +473,8 @@ Result<ReferenceRun> run_reference(const SceneCase& c, const std::vector<int32_t
             if (t0 >= a->start && t0 < a->end)
                 for (int i : nodes) f.segment<3>(3 * i) += a->force;
         if (o.extra_force) o.extra_force(s, t0, f);
+        for (const auto& [a, id] : soft)
+            if (auto st = ref.set_soft_target(id, eval_keys(a->keys, t1)); !st) return st;
         const auto c0 = Clock::now();
         if (nd > 0) {
             // Newton on the drag force F: x_p(F) is affine in F within one linearly implicit step, with
