@@ -78,7 +78,7 @@ TEST_CASE("depfile: `hybridmodal bake --depfile` names the scene, the .node/.ele
     const fs::path scene = dir / "bar scene.json";
     std::ofstream(scene) << R"({"mesh": "my meshes/bar1.node", "surface": "my meshes/bar1.obj",
       "materials": {"m": {"E": 1e6, "nu": 0.45, "rho": 1000}},
-      "regions": [{"name": "bar", "material": "m", "modes": 4, "select": "rest"}]})";
+      "regions": [{"name": "bar", "kind": "deformable", "material": "m", "modes": 8, "select": "rest"}]})";
     const fs::path model = dir / "bar.hmodel", dep = dir / "bar.hmodel.d";
     const auto r = hmtest::run_tool("bake " + q(scene) + " -o " + q(model) + " --depfile " + q(dep) + " -q");
     REQUIRE_MESSAGE(r.status == 0, r.out);
