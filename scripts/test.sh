@@ -5,7 +5,8 @@
 # Build folder: $HM_BUILD_DIR (default build/, shared with demo.sh: every option is named
 # in scripts/configure.sh, so the order the two run in does not matter).
 # HM_SKIP_DEPS=1 skips install-deps.sh; HM_CONFIGURE_ONLY=1 stops after configuring
-# (tests/scripts/check_script_configure.sh); HM_SKIP_SLOW=1 skips sanitize.sh.
+# (tests/scripts/check_script_configure.sh); HM_SKIP_SLOW=1 skips sanitize.sh;
+# HM_SKIP_CROSS=1 skips cross.sh (the Windows cross build).
 set -eu
 cd "$(dirname "$0")/.."
 B="${HM_BUILD_DIR:-build}"
@@ -27,6 +28,10 @@ cmake --build "$B/consumer" -j"$JOBS"
 "$B/consumer/consumer"
 ./tests/scripts/check_runtime_deps.sh "$prefix" "$B/consumer/consumer"
 ./tests/scripts/check_bake_rebuild.sh "$prefix" "${prefix%/install}/bake_rebuild" "$PWD"
+# Windows cross build of the runtime + Vulkan backend and a consumer .exe (docs/CHECKS.md).
+if [ "${HM_SKIP_CROSS:-0}" != "1" ]; then
+  ./scripts/cross.sh
+fi
 if [ "${HM_SKIP_SLOW:-0}" != "1" ]; then
   ./scripts/sanitize.sh 30
 fi
