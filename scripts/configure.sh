@@ -6,8 +6,8 @@
 # tests/scripts/check_script_configure.sh (ctest: scripts_configure).
 # usage: scripts/configure.sh demo|test|asan|tsan [EXTRA CMAKE ARGS...]
 # The folder is $HM_BUILD_DIR (default: build for demo/test, build-asan for asan,
-# build-tsan for tsan). HM_WERROR (warnings are errors, docs/CHECKS.md) is on in the tsan
-# profile; demo, the users' build, never has it.
+# build-tsan for tsan). HM_WERROR (warnings are errors, docs/CHECKS.md) is on in the asan
+# and tsan profiles (clang 14); demo, the users' build, never has it.
 set -eu
 cd "$(dirname "$0")/.."
 profile="${1:?usage: scripts/configure.sh demo|test|asan|tsan}"
@@ -31,7 +31,7 @@ case "$profile" in
     export CC=clang CXX=clang++
     set -- -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHM_WITH_VULKAN=OFF -DHM_BUILD_TOOLS=ON -DHM_BUILD_TESTS=ON \
       -DHM_BUILD_BENCH=OFF -DHM_BUILD_SAMPLES=ON -DHM_BUILD_FUZZERS=ON -DHM_SANITIZE=ON -DHM_TSAN=OFF \
-      -DHM_RUNTIME_ONLY=OFF -DHM_WERROR=OFF "$@" ;;
+      -DHM_RUNTIME_ONLY=OFF -DHM_WERROR=ON "$@" ;;
   tsan)
     # clang with ThreadSanitizer, CPU only: the library and tests/hm_tsan_tests, the
     # threading tests alone (HM_TSAN; sanitize.sh).
