@@ -31,7 +31,7 @@ double worst_phi(const hm::Collider& c, const hm::render::ColliderMesh& m, Eigen
     return worst;
 }
 
-void check_mesh(const hm::Collider& c, const hm::render::ColliderMesh& m) {
+void check_mesh(const hm::render::ColliderMesh& m) {  // indices in range, at least one triangle
     REQUIRE(!m.triangles.empty());
     const int n = static_cast<int>(m.positions.size() / 3);
     for (const auto& t : m.triangles)
@@ -56,7 +56,7 @@ TEST_CASE("collider meshes: vertices on the surface at the collider's pose") {
         REQUIRE(c->set_pose(pose));
         auto m = hm::render::collider_mesh(*c, nullptr, focus, 1.f);
         REQUIRE_MESSAGE(m, m.message());
-        check_mesh(*c, *m);
+        check_mesh(*m);
         CHECK(worst_phi(*c, *m, lo, hi) < kTol);
         CHECK((hi - lo).minCoeff() == doctest::Approx(0.5).epsilon(0.03));  // the diameter, polygon inscribed
         CHECK((0.5 * (lo + hi) - Eigen::Vector3d(1, 2, 3)).norm() < 1e-3);
@@ -66,7 +66,7 @@ TEST_CASE("collider meshes: vertices on the surface at the collider's pose") {
         REQUIRE(c);
         auto m = hm::render::collider_mesh(*c, nullptr, focus, 1.f);
         REQUIRE_MESSAGE(m, m.message());
-        check_mesh(*c, *m);
+        check_mesh(*m);
         CHECK(m->triangles.size() == 12);
         CHECK(worst_phi(*c, *m, lo, hi) < kTol);
         CHECK(hi.y() - lo.y() == doctest::Approx(0.2).epsilon(1e-6));  // the rotation is about y
@@ -76,7 +76,7 @@ TEST_CASE("collider meshes: vertices on the surface at the collider's pose") {
         REQUIRE(c);
         auto m = hm::render::collider_mesh(*c, nullptr, focus, 1.f);
         REQUIRE_MESSAGE(m, m.message());
-        check_mesh(*c, *m);
+        check_mesh(*m);
         CHECK(worst_phi(*c, *m, lo, hi) < kTol);
         CHECK(hi.z() - lo.z() == doctest::Approx(2.1).epsilon(1e-6));  // a-b plus both caps
     }
@@ -86,7 +86,7 @@ TEST_CASE("collider meshes: vertices on the surface at the collider's pose") {
         REQUIRE(c);
         auto m = hm::render::collider_mesh(*c, nullptr, focus, 3.f);
         REQUIRE_MESSAGE(m, m.message());
-        check_mesh(*c, *m);
+        check_mesh(*m);
         CHECK(worst_phi(*c, *m, lo, hi) < kTol);
         Eigen::Vector3d mean = Eigen::Vector3d::Zero();
         for (size_t i = 0; i < m->positions.size() / 3; ++i) mean += vertex(*m, i);
@@ -113,7 +113,7 @@ TEST_CASE("collider meshes: vertices on the surface at the collider's pose") {
         REQUIRE(c->set_pose(pose));
         auto m = hm::render::collider_mesh(*c, &s, focus, 1.f);
         REQUIRE_MESSAGE(m, m.message());
-        check_mesh(*c, *m);
+        check_mesh(*m);
         CHECK(m->triangles.size() == 4);
         CHECK(worst_phi(*c, *m, lo, hi) < kTol);
         auto none = hm::render::collider_mesh(*c, nullptr, focus, 1.f);
