@@ -32,7 +32,8 @@ Eigen::VectorXd random_q(const Model& m, std::mt19937_64& g) {
     return q * (0.8 / std::max(wmax, 1e-12));
 }
 
-// sum_i Phi_i^T R(w_i)^T f_i in double, straight from phi/psi.
+// In double, straight from phi/psi: rotated sum_i Phi_i^T R(w_i)^T f_i, or consistent (deformable
+// regions) sum_i Phi_i^T W(w_i)^T f_i + Psi_i^T D_i^T f_i, D_i = d(W(w) uL)/dw (warping.hpp).
 Eigen::VectorXd reference_projection(const Model& m, const Eigen::VectorXd& q, const ForceField& F, bool warping) {
     Eigen::VectorXd f = Eigen::VectorXd::Zero(m.total_modes);
     for (const auto& R : m.regions) {
@@ -43,6 +44,12 @@ Eigen::VectorXd reference_projection(const Model& m, const Eigen::VectorXd& q, c
             const Eigen::Vector3d X = m.rest_positions[R.nodes[i]];
             const Eigen::Vector3d fi = R.node_mass[i] * (F.accel - F.omega.cross(F.omega.cross(X - F.center)));
             const Eigen::Vector3d w = R.psi.middleRows<3>(3 * i) * qr;
+            if (warping && F.projection == ForceProjection::Consistent && R.kind == RegionKind::Deformable) {
+                const Eigen::Vector3d uL = R.phi.middleRows<3>(3 * i) * qr;
+                f.segment(R.offset, k) += R.phi.middleRows<3>(3 * i).transpose() * (warp::W<double>(w).transpose() * fi) +
+                                          R.psi.middleRows<3>(3 * i).transpose() * (warp::dW_dw<double>(w, uL).transpose() * fi);
+                continue;
+            }
             const Eigen::Vector3d fl = warping ? warp::R<double>(w).transpose() * fi : fi;
             f.segment(R.offset, k) += R.phi.middleRows<3>(3 * i).transpose() * fl;
         }
@@ -90,6 +97,7 @@ TEST_CASE("modal pass: displacements and projection equal the double evaluation 
             F[b].accel = Eigen::Vector3d(n(g), n(g), n(g)) * 5;
             F[b].omega = b % 2 ? Eigen::Vector3d(Eigen::Vector3d(n(g), n(g), n(g)) * 3) : Eigen::Vector3d::Zero();
             F[b].center = m.frame_com;
+            F[b].projection = b == 1 || b == 4 ? ForceProjection::Rotated : ForceProjection::Consistent;
             warp.push_back(b == 3 ? 0 : 1);
         }
         for (int path = 0; path <= static_cast<int>(best); ++path) {
@@ -123,6 +131,12 @@ TEST_CASE("modal pass: displacements and projection equal the double evaluation 
                 CHECK((got - ref).norm() <= 1e-6 * ref.norm());
                 // the warped projection is not the linear one at these rotations (the test sees R(w))
                 if (warp[b]) CHECK((reference_projection(m, qs[b], F[b], false) - ref).norm() > 1e-2 * ref.norm());
+                // and the two warped projections differ there (the test sees which one ran)
+                if (warp[b]) {
+                    ForceField other = F[b];
+                    other.projection = F[b].projection == ForceProjection::Rotated ? ForceProjection::Consistent : ForceProjection::Rotated;
+                    CHECK((reference_projection(m, qs[b], other, true) - ref).norm() > 1e-2 * ref.norm());
+                }
                 if (alone) b += nb;
             }
         }
@@ -146,6 +160,7 @@ TEST_CASE("modal pass: 1 or 2 threads give bit-identical results, for one body a
             qs.push_back(random_q(m, g));
             F[b].accel = Eigen::Vector3d(n(g), n(g), n(g));
             F[b].omega = Eigen::Vector3d(n(g), n(g), n(g));
+            if (b % 3 == 2) F[b].projection = ForceProjection::Rotated;
         }
         const Run r1 = run_pass(m, qs, F, warp, 1), r2 = run_pass(m, qs, F, warp, 2);
         CHECK(std::memcmp(r1.disp.data(), r2.disp.data(), r1.disp.size() * sizeof(float)) == 0);

@@ -11,6 +11,7 @@
 #include <Eigen/Core>
 
 #include "hybridmodal/model.hpp"
+#include "hybridmodal/scene.hpp"  // ForceProjection
 #include "hybridmodal/status.hpp"
 
 namespace hm {
@@ -34,11 +35,12 @@ using ParallelFor = std::function<void(int count, const std::function<void(int b
 /// A uniform body-force field (model axes): every node i carries the force
 /// m_i (accel - omega x (omega x (X_i - center))) [N] (gravity and the inertial forces
 /// of a free body's frame). Backends that supports_projection() can project it onto the
-/// modes while they reconstruct: f = sum_i Phi_i^T R(w_i)^T f_i (warped) or Phi_i^T f_i.
+/// modes while they reconstruct, as `projection` says (warped) or as Phi_i^T f_i (linear).
 struct ForceField {
     Eigen::Vector3d accel = Eigen::Vector3d::Zero();   ///< [m/s^2]
     Eigen::Vector3d omega = Eigen::Vector3d::Zero();   ///< [rad/s]
     Eigen::Vector3d center = Eigen::Vector3d::Zero();  ///< [m], model space
+    ForceProjection projection = ForceProjection::Consistent;
 };
 
 /// A batch of bodies that share one model, reconstructed together.

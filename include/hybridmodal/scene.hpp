@@ -71,6 +71,18 @@ enum class RigidKinematics : uint8_t {
     Warped,
 };
 
+/// How a warped deformable region projects world forces onto its modes (docs/RUNTIME.md
+/// "Force projection"). With u_i = W(w_i) Phi_i q and w_i = Psi_i q:
+/// - Consistent (default): the generalised force of the warped positions, J^T f with
+///   J_i = d u_i / dq = W(w_i) Phi_i + D_i Psi_i (D_i = d(W(w) u_L)/dw, warping.hpp):
+///   f_q = sum_i Phi_i^T W(w_i)^T f_i + Psi_i^T D_i^T f_i. A constant force field is then
+///   conservative on the warped shape: a soft body under gravity cannot gain energy.
+/// - Rotated: the modal-warping paper's f_q = sum_i Phi_i^T R(w_i)^T f_i, not the gradient of
+///   any potential; soft bodies under their own weight gain energy (docs/STABILITY.md).
+/// Without warping both are Phi_i^T f_i. Rigid regions project as before in both, and point
+/// forces (World::add_node_force / add_region_force) always project rotated (docs/RUNTIME.md).
+enum class ForceProjection : uint8_t { Consistent = 0, Rotated = 1 };
+
 struct SimulationDesc {
     double dt = 0.01;                       ///< time step [s]
     Integrator integrator = Integrator::BackwardEuler;
@@ -79,6 +91,7 @@ struct SimulationDesc {
     Eigen::Vector3d gravity{0, -9.81, 0};   ///< [m/s^2]
     bool warping = true;
     RigidKinematics rigid_kinematics = RigidKinematics::Exact;  ///< "rigid_kinematics": "exact" | "warped"
+    ForceProjection force_projection = ForceProjection::Consistent;  ///< "force_projection": "consistent" | "rotated"
     ContactSamples contact_samples = ContactSamples::TetBoundary;  ///< "contact_samples"
 };
 

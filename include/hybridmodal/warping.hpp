@@ -57,6 +57,23 @@ HM_WARP_SERIES T series_c(T t2) {  // sum_n (-1)^n t^(2n) / (2n+1)!
                              t2 * (S(1) / S(362880) - t2 * (S(1) / S(39916800) - t2 / S(6227020800.0))))));
 }
 
+template <class S, class T>
+HM_WARP_SERIES T series_da(T t2) {  // a'(t)/t = sum_{n>=1} (-1)^n 2n t^(2n-2) / (2n+2)!
+    return -(S(1) / S(12) -
+             t2 * (S(1) / S(180) -
+                   t2 * (S(1) / S(6720) -
+                         t2 * (S(1) / S(453600) -
+                               t2 * (S(1) / S(47900160) - t2 * (S(1) / S(7264857600.0) - t2 / S(1494484992000.0)))))));
+}
+template <class S, class T>
+HM_WARP_SERIES T series_db(T t2) {  // b'(t)/t = sum_{n>=1} (-1)^n 2n t^(2n-2) / (2n+3)!
+    return -(S(1) / S(60) -
+             t2 * (S(1) / S(1260) -
+                   t2 * (S(1) / S(60480) -
+                         t2 * (S(1) / S(4989600) -
+                               t2 * (S(1) / S(622702080) - t2 * (S(1) / S(108972864000.0) - t2 / S(25406244864000.0)))))));
+}
+
 /// a(t) = (1 - cos t) / t^2
 template <class S>
 S coef_a(S t) {
@@ -86,14 +103,7 @@ S coef_c(S t) {
 template <class S>
 S coef_da_over_t(S t) {
     const S t2 = t * t;
-    if (t < series_switch<S>()) {
-        // sum_{n>=1} (-1)^n 2n t^(2n-2) / (2n+2)!
-        return -(S(1) / S(12) -
-                 t2 * (S(1) / S(180) -
-                       t2 * (S(1) / S(6720) -
-                             t2 * (S(1) / S(453600) -
-                                   t2 * (S(1) / S(47900160) - t2 * (S(1) / S(7264857600.0) - t2 / S(1494484992000.0)))))));
-    }
+    if (t < series_switch<S>()) return series_da<S>(t2);
     const S s = std::sin(t / S(2));
     return (t * std::sin(t) - S(4) * s * s) / (t2 * t2);
 }
@@ -102,15 +112,7 @@ S coef_da_over_t(S t) {
 template <class S>
 S coef_db_over_t(S t) {
     const S t2 = t * t;
-    if (t < series_switch<S>()) {
-        // sum_{n>=1} (-1)^n 2n t^(2n-2) / (2n+3)!
-        return -(S(1) / S(60) -
-                 t2 * (S(1) / S(1260) -
-                       t2 * (S(1) / S(60480) -
-                             t2 * (S(1) / S(4989600) -
-                                   t2 * (S(1) / S(622702080) -
-                                         t2 * (S(1) / S(108972864000.0) - t2 / S(25406244864000.0)))))));
-    }
+    if (t < series_switch<S>()) return series_db<S>(t2);
     const S s = std::sin(t / S(2));
     return (S(2) * t * s * s - S(3) * (t - std::sin(t))) / (t2 * t2 * t);
 }

@@ -91,6 +91,10 @@ struct BodyDesc {
     double beta = 0.0;    ///< Rayleigh stiffness damping [s]
     bool warping = true;  ///< false: pure linear modal dynamics (rigid regions linear too)
     RigidKinematics rigid_kinematics = RigidKinematics::Exact;  ///< with warping on
+    /// With warping on: how gravity and a free body's frame inertia reach the deformable
+    /// modes (scene.hpp ForceProjection; Rotated is the modal-warping paper's form; point
+    /// forces are always projected rotated, docs/RUNTIME.md "Force projection").
+    ForceProjection force_projection = ForceProjection::Consistent;
     bool gravity = true;  ///< apply the world's gravity
     /// Hard position constraints with warping are nonlinear in q (x = X + W(Psi q) Phi q):
     /// each step linearises them at the current iterate (including dW/dq) and re-solves,

@@ -41,11 +41,13 @@ struct AtlasArgs {
     std::string only;    ///< run only this group
     int modes = 0;       ///< override the mode count of every case (exploration)
     int cap = -2;        ///< override the constrained-node cap
+    std::string force_projection = "consistent";  ///< consistent | rotated (the paper's)
 };
 
 struct Case {
     std::string group, label;
     double E = 1e6, nu = 0.45, rho = 1000, dt = 0.01, scale = 1, tip_force = 0;
+    ForceProjection projection = ForceProjection::Consistent;  ///< --force-projection
     double twist = 0;          ///< total rotation [rad] of the rigid end block (orientation constraint)
     Eigen::Vector3d twist_axis{1, 0, 0};
     int modes = 20;
@@ -166,6 +168,7 @@ Outcome run_case(const Case& k) {
     s.anchors.push_back({Eigen::Vector3d(-tol, -W, -W), Eigen::Vector3d(tol, 2 * W, 2 * W)});
     s.simulation.dt = k.dt;
     s.simulation.alpha = k.alpha;
+    s.simulation.force_projection = k.projection;
     s.simulation.gravity = k.gravity ? Eigen::Vector3d(0, -9.81, 0) : Eigen::Vector3d::Zero();
     const double ramp = 0.6 * k.steps * k.dt;
     if (hybrid) {
@@ -371,6 +374,7 @@ Outcome run_contact_case(const Case& k) {
     s.lumped_mass = true;
     s.simulation.dt = k.dt;
     s.simulation.alpha = k.alpha;
+    s.simulation.force_projection = k.projection;
     const Eigen::Vector3d g(0, -9.81, 0);
     s.simulation.gravity = g;
     ColliderDesc ground;
@@ -588,6 +592,7 @@ int run_atlas(const AtlasArgs& a) {
         if (!a.only.empty() && c.group != a.only) continue;
         if (a.modes > 0) c.modes = a.modes;
         if (a.cap != -2) c.cap = a.cap;
+        c.projection = a.force_projection == "rotated" ? ForceProjection::Rotated : ForceProjection::Consistent;
         if (!a.quiet) std::cerr << "[atlas] " << c.group << ": " << c.label << " ...\n";
         out.push_back(run_case(c));
     }
@@ -649,6 +654,9 @@ void add_atlas(CLI::App& app, int& rc) {
     c->add_option("--only", a->only, "run only this group (base, nu, E, dt, force, twist, turn, bend, face-bend, face-twist, scale, modes, constraints, contact)");
     c->add_option("--modes", a->modes, "override every case's mode count");
     c->add_option("--cap", a->cap, "override the constrained interface-node cap");
+    c->add_option("--force-projection", a->force_projection,
+                  "consistent (default) | rotated (the modal-warping paper's Phi^T R^T f), for every case")
+        ->check(CLI::IsMember({"consistent", "rotated"}));
     c->add_flag("--quiet", a->quiet, "no progress on stderr");
     c->callback([a, &rc] { rc = run_atlas(*a); });
 }

@@ -24,7 +24,7 @@ namespace hm::cli {
 namespace {
 
 struct SimArgs {
-    std::string scene, model, out, obj_dir, integrator, backend = "cpu", rigid_kinematics, frame_stats = "recorded";
+    std::string scene, model, out, obj_dir, integrator, backend = "cpu", rigid_kinematics, force_projection, frame_stats = "recorded";
     int frames = 100, every = 0;
     double dt = 0;
     bool no_warp = false;
@@ -82,6 +82,13 @@ int run_simulate(const SimArgs& a) {
             return 2;
         }
         sim.rigid_kinematics = a.rigid_kinematics == "exact" ? RigidKinematics::Exact : RigidKinematics::Warped;
+    }
+    if (!a.force_projection.empty()) {
+        if (a.force_projection != "consistent" && a.force_projection != "rotated") {
+            std::cerr << "hybridmodal simulate: --force-projection must be consistent or rotated\n";
+            return 2;
+        }
+        sim.force_projection = a.force_projection == "consistent" ? ForceProjection::Consistent : ForceProjection::Rotated;
     }
     WorldDesc wd;
     wd.gravity = sim.gravity;
@@ -351,6 +358,8 @@ void add_simulate(CLI::App& app, int& rc) {
     c->add_option("--integrator", a->integrator, "backward_euler | newmark");
     c->add_flag("--no-warp", a->no_warp, "pure linear modal dynamics");
     c->add_option("--rigid-kinematics", a->rigid_kinematics, "exact (default) | warped (the paper's warped rigid modes)");
+    c->add_option("--force-projection", a->force_projection,
+                  "consistent (default: J^T f, the gradient of the load's work) | rotated (the paper's Phi^T R^T f)");
     c->add_option("--out", a->out, "trajectory JSON (world positions of the input nodes)");
     c->add_option("--every", a->every, "also record every Nth frame in --out");
     c->add_option("--obj-dir", a->obj_dir, "write the render mesh per frame as OBJ");

@@ -27,6 +27,7 @@ BodyDesc scene_body_desc(const InitialState& in, const SimulationDesc& sim, cons
     bd.beta = sim.beta;
     bd.warping = sim.warping;
     bd.rigid_kinematics = sim.rigid_kinematics;
+    bd.force_projection = sim.force_projection;
     bd.contact_samples = sim.contact_samples;
     // Initial state about the centre of mass (free bodies): rotation about the com, then placed.
     const double angle = in.rotation.norm();

@@ -220,6 +220,7 @@ Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const 
         bd.beta = sim.beta;
         bd.warping = sim.warping;
         bd.rigid_kinematics = sim.rigid_kinematics;
+        bd.force_projection = sim.force_projection;
         bd.contact_samples = sim.contact_samples;
         bd.linear_velocity = scene_initial(scene).velocity;
         bd.angular_velocity = scene_initial(scene).angular_velocity;

@@ -1,4 +1,5 @@
-// Force projection into the reduced space: f_hat = sum_i Phi_i^T R(w_i)^T f_i.
+// Force projection into the reduced space (backend.hpp ForceProjection): warped deformable
+// regions J^T f (consistent, default) or sum_i Phi_i^T R(w_i)^T f_i (rotated, the paper's).
 #include <Eigen/Eigenvalues>
 
 #include "hybridmodal/cpu_backend.hpp"
@@ -13,6 +14,7 @@ ForceField predicted_field(const Body& b, const Eigen::Vector3d& gravity_world) 
     const Eigen::Matrix3d Rt = b.desc.transform.linear();
     ForceField F;
     F.center = m.frame_com;
+    F.projection = b.desc.force_projection;
     if (b.floating) {
         F.omega = Rt.transpose() * b.frame.omega();  // gravity moves the frame, not the modes
     } else if (b.desc.gravity) {
@@ -24,7 +26,7 @@ ForceField predicted_field(const Body& b, const Eigen::Vector3d& gravity_world) 
 namespace {
 
 bool same(const ForceField& a, const ForceField& b) {
-    return a.accel == b.accel && a.omega == b.omega && a.center == b.center;
+    return a.accel == b.accel && a.omega == b.omega && a.center == b.center && a.projection == b.projection;
 }
 
 }  // namespace
@@ -66,7 +68,11 @@ Eigen::VectorXd reduced_force(const Body& body, const ForceField& field, const P
             }
         }
     }
-    // Point forces: per node, exact (double).
+    // Point forces: per node, exact (double), always rotated (Phi^T R(w)^T F). Their consistent
+    // form J^T F, taken at the start of the step like every load, is unstable for a large load
+    // on one node: its change over a step (the load stiffness) then dwarfs K, and a 1e4 N tip
+    // force on the stability atlas's bar went from bounded (E_max / W_in 0.45) to an energy gain
+    // (1.83) and 15 rad of rotation (docs/STABILITY.md). The distributed fields above do not.
     for (const auto& [c, F] : body.forces) {
         const auto& R = m.regions[m.copy_region[c]];
         const int k = R.modes(), l = m.copy_local[c];

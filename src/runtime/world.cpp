@@ -167,6 +167,9 @@ Result<BodyId> World::create_body(ModelPtr model, const BodyDesc& desc) {
     if (!desc.transform.matrix().allFinite()) return Result<BodyId>::failure("create_body: non-finite transform");
     if (!std::isfinite(desc.alpha) || !std::isfinite(desc.beta) || desc.alpha < 0 || desc.beta < 0)
         return Result<BodyId>::failure("create_body: damping alpha, beta must be finite and >= 0");
+    if (desc.force_projection != ForceProjection::Consistent && desc.force_projection != ForceProjection::Rotated)
+        return Result<BodyId>::failure("create_body: force_projection must be Consistent or Rotated (got " +
+                                       std::to_string(static_cast<int>(desc.force_projection)) + ")");
     if (desc.max_constraint_iterations < 1 || desc.max_constraint_iterations > 100)
         return Result<BodyId>::failure("create_body: max_constraint_iterations must be in [1, 100] (got " +
                                        std::to_string(desc.max_constraint_iterations) + ")");

@@ -173,7 +173,7 @@ std::vector<RegionDesc> parse_regions(const Value& v, const std::map<std::string
 
 SimulationDesc parse_simulation(const Value& v) {
     const Obj o(v, {"dt", "integrator", "damping", "gravity", "warping", "rigid_kinematics",
-                    "contact_samples"},
+                    "contact_samples", "force_projection"},
                 "simulation settings");
     SimulationDesc s;
     if (const auto dt = o.get("dt")) s.dt = positive(*dt);
@@ -192,6 +192,9 @@ SimulationDesc parse_simulation(const Value& v) {
                                                                                  : ContactSamples::RenderSurface;
     if (const auto r = o.get("rigid_kinematics"))
         s.rigid_kinematics = choice(*r, {"exact", "warped"}) == 0 ? RigidKinematics::Exact : RigidKinematics::Warped;
+    if (const auto f = o.get("force_projection"))
+        s.force_projection =
+            choice(*f, {"consistent", "rotated"}) == 0 ? ForceProjection::Consistent : ForceProjection::Rotated;
     return s;
 }
 

@@ -74,7 +74,8 @@ HM_ALWAYS_INLINE float hsum(V v) {
 // the projection are bit-identical whether or not the pass also reconstructs.
 template <class V, bool Disp>
 HM_ALWAYS_INLINE void node_body(const float* __restrict blk, int s, const float* __restrict q, bool warping,
-                                const Eigen::Vector3d* fnode, float* __restrict acc, float* __restrict disp) {
+                                bool consistent, const Eigen::Vector3d* fnode, float* __restrict acc,
+                                float* __restrict disp) {
     constexpr int L = static_cast<int>(sizeof(V) / sizeof(float));
     V p0 = {}, p1 = {}, p2 = {}, p3 = {}, p4 = {}, p5 = {};
     for (int j = 0; j < s; j += L) {
@@ -90,12 +91,14 @@ HM_ALWAYS_INLINE void node_body(const float* __restrict blk, int s, const float*
     // W(w) uL = uL + a w x uL + b w x (w x uL),  R(w)^T f = f - c w x f + a w x (w x f):
     // the coefficients of t = |w| once per node, in float (warping.hpp's series and forms).
     const Eigen::Vector3f w(y[3], y[4], y[5]);
-    float ca = 0, cb = 0, cc = 0;
+    float ca = 0, cb = 0, cc = 0, da = 0, db = 0;
+    consistent = consistent && warping && fnode;
     if (warping) {
         const float t = w.norm();
         ca = warp::coef_a<float>(t);
-        if (Disp) cb = warp::coef_b<float>(t);
-        if (fnode) cc = warp::coef_c<float>(t);
+        if (Disp || consistent) cb = warp::coef_b<float>(t);
+        if (fnode && !consistent) cc = warp::coef_c<float>(t);
+        if (consistent) da = warp::coef_da_over_t<float>(t), db = warp::coef_db_over_t<float>(t);
     }
     if constexpr (Disp) {
         const Eigen::Vector3f uL(y[0], y[1], y[2]);
@@ -106,7 +109,19 @@ HM_ALWAYS_INLINE void node_body(const float* __restrict blk, int s, const float*
         }
         disp[0] = u.x(), disp[1] = u.y(), disp[2] = u.z();
     }
-    if (fnode) {
+    if (consistent) {
+        // J^T f with J = W(w) Phi + D Psi (warping.hpp dW_dw): W^T f on the Phi rows, D^T f on the Psi rows.
+        const Eigen::Vector3f f = fnode->cast<float>(), uL(y[0], y[1], y[2]);
+        const Eigen::Vector3f wf = w.cross(f), wu = w.cross(uL);
+        const Eigen::Vector3f g = f - ca * wf + cb * w.cross(wf);  // W^T f
+        const Eigen::Vector3f h = ca * uL.cross(f) + (da * wu.dot(f) + db * w.cross(wu).dot(f)) * w +
+                                  cb * (w.dot(uL) * f + w.dot(f) * uL - 2.0f * uL.dot(f) * w);  // D^T f
+        const float g0 = g.x(), g1 = g.y(), g2 = g.z(), h0 = h.x(), h1 = h.y(), h2 = h.z();
+        for (int j = 0; j < s; j += L)
+            storev<V>(acc + j, loadv<V>(acc + j) + loadv<V>(blk + j) * g0 + loadv<V>(blk + s + j) * g1 +
+                                   loadv<V>(blk + 2 * s + j) * g2 + loadv<V>(blk + 3 * s + j) * h0 +
+                                   loadv<V>(blk + 4 * s + j) * h1 + loadv<V>(blk + 5 * s + j) * h2);
+    } else if (fnode) {
         Eigen::Vector3f fl = fnode->cast<float>();
         if (warping) {
             const Eigen::Vector3f wf = w.cross(fl);
@@ -123,6 +138,7 @@ template <class V>
 HM_ALWAYS_INLINE void chunk_impl(const ChunkArgs& a) {
     const RegionModel& R = *a.R;
     const int s = R.basis_stride;
+    const bool deformable = R.kind == RegionKind::Deformable;  // rigid regions: R(w)^T f in both projections
     for (int i = a.n0; i < a.n1; ++i) {
         const float* blk = R.basis_f.data() + static_cast<size_t>(6) * s * i;
         const Eigen::Vector3d X = a.m->rest_positions[R.nodes[i]];
@@ -139,10 +155,12 @@ HM_ALWAYS_INLINE void chunk_impl(const ChunkArgs& a) {
             }
             const float* q = a.qf + static_cast<size_t>(b) * s;
             float* acc = a.acc + static_cast<size_t>(b) * s;
+            const bool cons = deformable && pb.field && pb.field->projection == ForceProjection::Consistent;
             if (pb.displacement)
-                node_body<V, true>(blk, s, q, pb.warping, fp, acc, pb.displacement + 3 * static_cast<size_t>(R.copy_offset + i));
+                node_body<V, true>(blk, s, q, pb.warping, cons, fp, acc,
+                                   pb.displacement + 3 * static_cast<size_t>(R.copy_offset + i));
             else if (fp)
-                node_body<V, false>(blk, s, q, pb.warping, fp, acc, nullptr);
+                node_body<V, false>(blk, s, q, pb.warping, cons, fp, acc, nullptr);
         }
     }
 }
@@ -170,9 +188,9 @@ HM_ALWAYS_INLINE void group_impl(const GroupArgs& a) {
     const int s = R.basis_stride, k = R.modes();
     for (int g = a.g0; g < a.g1; ++g) {
         // Lane data of the group: warping mask, field, displacement targets.
-        V wmask = {}, ax = {}, ay = {}, az = {}, ox = {}, oy = {}, oz = {};
+        V wmask = {}, cmask = {}, ax = {}, ay = {}, az = {}, ox = {}, oy = {}, oz = {};
         double cx[L] = {}, cy[L] = {}, cz[L] = {};
-        bool spin = false, any_field = false;
+        bool spin = false, any_field = false, any_consistent = false;
         float* disp[L];
         for (int l = 0; l < L; ++l) {
             const int b = g * L + l;
@@ -189,6 +207,8 @@ HM_ALWAYS_INLINE void group_impl(const GroupArgs& a) {
                 oz[l] = static_cast<float>(pb.field->omega.z());
                 cx[l] = pb.field->center.x(), cy[l] = pb.field->center.y(), cz[l] = pb.field->center.z();
                 spin = spin || pb.field->omega.squaredNorm() > 0;
+                if (pb.warping && R.kind == RegionKind::Deformable && pb.field->projection == ForceProjection::Consistent)
+                    cmask[l] = 1.0f, any_consistent = true;
             }
         }
         const float* qt = a.qt + static_cast<size_t>(g) * k * L;
@@ -207,19 +227,22 @@ HM_ALWAYS_INLINE void group_impl(const GroupArgs& a) {
             }
             // warping coefficients (warping.hpp): the series for every lane below the switch
             const V t2 = y3 * y3 + y4 * y4 + y5 * y5;
-            V ca, cb, cc;
+            V ca, cb, cc, da = {}, db = {};
             bool small = true;
             const float sw2 = warp::series_switch<float>() * warp::series_switch<float>();
             for (int l = 0; l < L; ++l) small = small && t2[l] < sw2;
             if (small) {
                 ca = warp::series_a<float>(t2), cb = warp::series_b<float>(t2), cc = warp::series_c<float>(t2);
+                if (any_consistent && any_field) da = warp::series_da<float>(t2), db = warp::series_db<float>(t2);
             } else {
                 for (int l = 0; l < L; ++l) {
                     const float t = std::sqrt(t2[l]);
                     ca[l] = warp::coef_a<float>(t), cb[l] = warp::coef_b<float>(t), cc[l] = warp::coef_c<float>(t);
+                    if (any_consistent && any_field)
+                        da[l] = warp::coef_da_over_t<float>(t), db[l] = warp::coef_db_over_t<float>(t);
                 }
             }
-            ca *= wmask, cb *= wmask, cc *= wmask;
+            ca *= wmask, cb *= wmask, cc *= wmask, da *= wmask, db *= wmask;
             bool want_disp = false;
             for (int l = 0; l < L; ++l) want_disp = want_disp || disp[l];
             if (want_disp) {
@@ -244,14 +267,35 @@ HM_ALWAYS_INLINE void group_impl(const GroupArgs& a) {
                 fx -= oy * pz - oz * py, fy -= oz * px - ox * pz, fz -= ox * py - oy * px;
             }
             fx *= mi, fy *= mi, fz *= mi;
-            // R(w)^T f = f - c w x f + a w x (w x f)
-            const V wfx = y4 * fz - y5 * fy, wfy = y5 * fx - y3 * fz, wfz = y3 * fy - y4 * fx;
-            const V l0 = fx - cc * wfx + ca * (y4 * wfz - y5 * wfy);
-            const V l1 = fy - cc * wfy + ca * (y5 * wfx - y3 * wfz);
-            const V l2 = fz - cc * wfz + ca * (y3 * wfy - y4 * wfx);
+            const V wfx = y4 * fz - y5 * fy, wfy = y5 * fx - y3 * fz, wfz = y3 * fy - y4 * fx;  // w x f
+            const V wwfx = y4 * wfz - y5 * wfy, wwfy = y5 * wfx - y3 * wfz, wwfz = y3 * wfy - y4 * wfx;  // w x (w x f)
+            // rotated lanes: R(w)^T f = f - c w x f + a w x (w x f) on the Phi rows, nothing on Psi;
+            // consistent lanes: W(w)^T f = f - a w x f + b w x (w x f) on Phi, D^T f on Psi.
+            const V rot = V{} + 1.0f - cmask;
+            const V c1 = rot * cc + cmask * ca, c2 = rot * ca + cmask * cb;
+            const V l0 = fx - c1 * wfx + c2 * wwfx;
+            const V l1 = fy - c1 * wfy + c2 * wwfy;
+            const V l2 = fz - c1 * wfz + c2 * wwfz;
+            if (!any_consistent) {
+                for (int j = 0; j < k; ++j) {
+                    float* aj = acc + static_cast<size_t>(j) * L;
+                    storev<V>(aj, loadv<V>(aj) + blk[j] * l0 + blk[s + j] * l1 + blk[2 * s + j] * l2);
+                }
+                continue;
+            }
+            // D^T f = a (uL x f) + w (a'/t (w x uL).f + b'/t (w x (w x uL)).f) + b ((w.uL) f + (w.f) uL - 2 (uL.f) w)
+            const V wux = y4 * y2 - y5 * y1, wuy = y5 * y0 - y3 * y2, wuz = y3 * y1 - y4 * y0;  // w x uL
+            const V wwux = y4 * wuz - y5 * wuy, wwuy = y5 * wux - y3 * wuz, wwuz = y3 * wuy - y4 * wux;
+            const V ufx = y1 * fz - y2 * fy, ufy = y2 * fx - y0 * fz, ufz = y0 * fy - y1 * fx;  // uL x f
+            const V s1 = da * (wux * fx + wuy * fy + wuz * fz) + db * (wwux * fx + wwuy * fy + wwuz * fz);
+            const V wu = y3 * y0 + y4 * y1 + y5 * y2, wf = y3 * fx + y4 * fy + y5 * fz, uf = y0 * fx + y1 * fy + y2 * fz;
+            const V h0 = cmask * (ca * ufx + s1 * y3 + cb * (wu * fx + wf * y0 - 2.0f * uf * y3));
+            const V h1 = cmask * (ca * ufy + s1 * y4 + cb * (wu * fy + wf * y1 - 2.0f * uf * y4));
+            const V h2 = cmask * (ca * ufz + s1 * y5 + cb * (wu * fz + wf * y2 - 2.0f * uf * y5));
             for (int j = 0; j < k; ++j) {
                 float* aj = acc + static_cast<size_t>(j) * L;
-                storev<V>(aj, loadv<V>(aj) + blk[j] * l0 + blk[s + j] * l1 + blk[2 * s + j] * l2);
+                storev<V>(aj, loadv<V>(aj) + blk[j] * l0 + blk[s + j] * l1 + blk[2 * s + j] * l2 + blk[3 * s + j] * h0 +
+                                  blk[4 * s + j] * h1 + blk[5 * s + j] * h2);
             }
         }
     }
