@@ -6,8 +6,10 @@
 # tests/scripts/check_script_configure.sh (ctest: scripts_configure).
 # usage: scripts/configure.sh demo|test|asan|tsan [EXTRA CMAKE ARGS...]
 # The folder is $HM_BUILD_DIR (default: build for demo/test, build-asan for asan,
-# build-tsan for tsan). HM_WERROR (warnings are errors, docs/CHECKS.md) is on in the asan
-# and tsan profiles (clang 14); demo, the users' build, never has it.
+# build-tsan for tsan). HM_WERROR (warnings are errors, docs/CHECKS.md) is on in every
+# profile: GCC 12 (demo, test) and clang 14 (asan, tsan) build the tree without a warning;
+# demo and test name the same flags so that switching between them rebuilds nothing. A plain
+# `cmake` configure (a user's own compiler) keeps the CMake default, OFF.
 set -eu
 cd "$(dirname "$0")/.."
 profile="${1:?usage: scripts/configure.sh demo|test|asan|tsan}"
@@ -18,13 +20,13 @@ case "$profile" in
     dir="${HM_BUILD_DIR:-build}"
     set -- -DCMAKE_BUILD_TYPE=Release -DHM_WITH_VULKAN=ON -DHM_BUILD_TOOLS=ON -DHM_BUILD_TESTS=OFF \
       -DHM_BUILD_BENCH=ON -DHM_BUILD_SAMPLES=ON -DHM_BUILD_FUZZERS=OFF -DHM_SANITIZE=OFF -DHM_TSAN=OFF \
-      -DHM_RUNTIME_ONLY=OFF -DHM_WERROR=OFF "$@" ;;
+      -DHM_RUNTIME_ONLY=OFF -DHM_WERROR=ON "$@" ;;
   test)
     # Everything the test suite covers (the tool and samples are driven by tests).
     dir="${HM_BUILD_DIR:-build}"
     set -- -DCMAKE_BUILD_TYPE=Release -DHM_WITH_VULKAN=ON -DHM_BUILD_TOOLS=ON -DHM_BUILD_TESTS=ON \
       -DHM_BUILD_BENCH=ON -DHM_BUILD_SAMPLES=ON -DHM_BUILD_FUZZERS=OFF -DHM_SANITIZE=OFF -DHM_TSAN=OFF \
-      -DHM_RUNTIME_ONLY=OFF -DHM_WERROR=OFF "$@" ;;
+      -DHM_RUNTIME_ONLY=OFF -DHM_WERROR=ON "$@" ;;
   asan)
     # clang with ASan/UBSan, libFuzzer targets, CPU only (sanitize.sh).
     dir="${HM_BUILD_DIR:-build-asan}"
