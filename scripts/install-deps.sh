@@ -2,7 +2,7 @@
 # Installs hybridmodal's build and test dependencies from Debian 12 packages.
 # Idempotent; run as root (or with sudo available).
 set -eu
-PKGS="build-essential cmake pkg-config ccache git
+PKGS="build-essential cmake ninja-build pkg-config ccache git
   libeigen3-dev libspectra-dev libassimp-dev doctest-dev nlohmann-json3-dev libcli11-dev libstb-dev
   libvulkan-dev glslang-tools spirv-tools vulkan-validationlayers mesa-vulkan-drivers libvulkan-volk-dev vulkan-tools
   libglfw3-dev xvfb xauth
