@@ -82,11 +82,11 @@ set_tests_properties(scripts_configure PROPERTIES TIMEOUT 300)
 # every shipped scene for 400 steps (4 s: past the end of every scene's drive, 2.4 s at most),
 # finite throughout, undriven scenes never above their initial energy, force-driven ones never
 # above it plus the work put in, constraint-driven ones never above their energy at the end of
-# the drive. bunny_throw gains energy (an open finding, STABILITY.md): listed, it must still
-# stay finite, and the test fails once it passes (take it off the list then).
+# the drive. No scene is listed with --known-gain (bench_soak: a listed scene must gain, else
+# the test fails); bunny_throw was until the frame turned with the inertia of its deformed shape.
 if(HM_BUILD_BENCH)
   add_test(NAME soak_bounded
-    COMMAND bench_soak --steps 400 --known-gain bunny_throw.json --md ${CMAKE_CURRENT_BINARY_DIR}/soak_bounded.md)
+    COMMAND bench_soak --steps 400 --md ${CMAKE_CURRENT_BINARY_DIR}/soak_bounded.md)
   set_tests_properties(soak_bounded PROPERTIES TIMEOUT 300
     ENVIRONMENT "HM_CACHE_DIR=${CMAKE_CURRENT_BINARY_DIR}/soak_cache")
 endif()

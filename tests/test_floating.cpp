@@ -250,3 +250,134 @@ TEST_CASE("a thrown, spinning hybrid body follows the full-space co-rotational r
     CHECK(worst_com < 0.01 * model->bbox_diagonal);
     CHECK(worst_angle < 2.0);
 }
+
+// The frame turns with the inertia of the deformed shape (Model::frame_inertia_at). Its first
+// order in q must be that of the exact inertia of the nodes at X + Phi q about the rest com.
+TEST_CASE("the frame inertia of a deformed free body is the first-order inertia of its nodes") {
+    const auto mesh = hmtest::box_mesh(4, 3, 2, 0.8, 0.3, 0.2);
+    for (int variant : {0, 2}) {
+        const auto model = share(bake(mesh, nullptr, free_scene(variant)));
+        const Model& m = *model;
+        REQUIRE(m.frame_inertia_modes.cols() == m.total_modes);
+        auto gen = hmtest::rng("frame inertia");
+        std::normal_distribution<double> N01;
+        Eigen::VectorXd dir(m.total_modes);
+        for (int j = 0; j < m.total_modes; ++j) dir[j] = N01(gen);
+        dir *= 0.05 * std::sqrt(m.frame_mass) * m.bbox_diagonal / dir.norm();  // q of ~5 % strain scale
+        auto exact = [&](double eps) {
+            Eigen::Matrix3d I = Eigen::Matrix3d::Zero();
+            for (const auto& R : m.regions)
+                for (int i = 0; i < R.local_nodes(); ++i) {
+                    Eigen::Vector3d r = m.rest_positions[R.nodes[i]] - m.frame_com;
+                    if (R.modes() > 0) r += R.phi.middleRows(3 * i, 3) * (eps * dir.segment(R.offset, R.modes()));
+                    I += R.node_mass[i] * (r.squaredNorm() * Eigen::Matrix3d::Identity() - r * r.transpose());
+                }
+            return I;
+        };
+        const Eigen::Matrix3d I0 = exact(0);
+        CHECK((I0 - m.frame_inertia).norm() <= 1e-12 * I0.norm());
+        double err_prev = 0, change = 0;
+        for (double eps : {0.2, 0.1, 0.05}) {
+            const Eigen::Matrix3d Ie = exact(eps), Il = m.frame_inertia_at(eps * dir);
+            const double err = (Ie - Il).norm();
+            change = (Ie - I0).norm();
+            MESSAGE("variant " << variant << ", eps " << eps << ": |I(q) - I_exact| / |I_exact - I0| = " << err / change);
+            CHECK(err < 0.2 * change);  // first order right: the miss is second order, small
+            if (err_prev > 0) CHECK(err < 0.3 * err_prev);  // and quadratic in eps (1/4 per halving)
+            err_prev = err;
+        }
+        CHECK(change > 1e-4 * I0.norm());  // the deformation changes the inertia measurably
+    }
+}
+
+// A soft free body spun up from rest shape: the centrifugal field loads the modes, and the work
+// it does must come out of the spin (L kept, I(q) grows, 1/2 L.I^-1 L falls). Before the frame
+// used I(q), the rest inertia kept the spin's kinetic energy and the total rose (the shipped
+// bunny_throw gained 0.33 %).
+TEST_CASE("a soft free body spun up holds no more energy than it started with") {
+    const auto mesh = hmtest::box_mesh(5, 3, 2, 0.8, 0.3, 0.2);
+    for (bool warping : {true, false}) {
+        auto scene = free_scene(2);
+        scene.materials["m"].E = 2e4;  // soft: the spin stretches it
+        const auto model = share(bake(mesh, nullptr, scene));
+        WorldDesc wd;
+        wd.gravity.setZero();
+        World world(wd);
+        BodyDesc bd;
+        bd.warping = warping;
+        bd.angular_velocity = Eigen::Vector3d(1.0, 4.0, 6.0);
+        auto body = world.create_body(model, bd);
+        REQUIRE(body.is_ok());
+        const Eigen::Vector3d L0 = world.frame(*body)->angular_momentum;
+        const double E0 = world.stats(*body)->kinetic_energy;
+        double worst_gain = -1e300, max_elastic = 0, worstL = 0;
+        for (int step = 0; step < 300; ++step) {
+            REQUIRE(world.step(0.01).is_ok());
+            const auto st = world.stats(*body);
+            const double E = st->kinetic_energy + st->elastic_energy;
+            worst_gain = std::max(worst_gain, (E - E0) / E0);
+            max_elastic = std::max(max_elastic, st->elastic_energy);
+            worstL = std::max(worstL, (world.frame(*body)->angular_momentum - L0).norm() / L0.norm());
+        }
+        MESSAGE("warping " << warping << ": E0 " << E0 << " J, largest (E - E0)/E0 " << worst_gain << ", largest elastic "
+                           << max_elastic << " J, |dL|/|L| " << worstL);
+        CHECK(max_elastic > 1e-3 * E0);  // the modes are loaded: the coupling is exercised
+        CHECK(worst_gain <= 1e-9);       // and the total never rises
+        CHECK(worstL < 1e-9);
+    }
+}
+
+// The same soft spin against the full-space co-rotational reference (whose inertia is that of
+// its nodes wherever they are): the frame's spin slows as the body stretches, as the reference's does.
+TEST_CASE("a soft body spun up follows the full-space co-rotational reference") {
+    const auto mesh = hmtest::box_mesh(5, 3, 2, 0.8, 0.3, 0.2);
+    auto scene = free_scene(0);
+    scene.materials["m"].E = 5e4;
+    scene.lumped_mass = true;
+    scene.regions[0].modes = 40;
+    const auto model = share(bake(mesh, nullptr, scene));
+    const Eigen::Vector3d w0(1.0, 4.0, 6.0);
+    const double h = 0.002;
+    WorldDesc wd;
+    wd.gravity.setZero();
+    World world(wd);
+    BodyDesc bd;
+    bd.angular_velocity = w0;
+    auto body = world.create_body(model, bd);
+    REQUIRE(body.is_ok());
+    auto desc = reference::CorotationalFem::from_scene(mesh, scene, model->tet_region);
+    REQUIRE_MESSAGE(desc.is_ok(), desc.message());
+    auto ref = reference::CorotationalFem::create(mesh, *desc);
+    REQUIRE_MESSAGE(ref.is_ok(), ref.message());
+    const int n = static_cast<int>(mesh.nodes.size());
+    const Eigen::VectorXd& mass = ref->lumped_mass();
+    Eigen::Vector3d c0 = Eigen::Vector3d::Zero();
+    for (int i = 0; i < n; ++i) c0 += mass[i] * mesh.nodes[i];
+    c0 /= mass.sum();
+    Eigen::VectorXd x(3 * n), v(3 * n);
+    for (int i = 0; i < n; ++i) {
+        x.segment<3>(3 * i) = mesh.nodes[i];
+        v.segment<3>(3 * i) = w0.cross(mesh.nodes[i] - c0);
+    }
+    ref->set_state(x, v);
+    double worst_angle = 0, worst_rms = 0;
+    std::vector<Eigen::Vector3d> ours;
+    const Eigen::VectorXd f = Eigen::VectorXd::Zero(3 * n);
+    for (int step = 1; step <= 500; ++step) {
+        REQUIRE(ref->step(h, f).is_ok());
+        REQUIRE(world.step(h).is_ok());
+        REQUIRE(world.node_positions(*body, ours).is_ok());
+        const auto theirs = ref->node_positions();
+        const Eigen::AngleAxisd d(fit_rotation(mesh.nodes, ours).transpose() * fit_rotation(mesh.nodes, theirs));
+        worst_angle = std::max(worst_angle, std::abs(d.angle()) * 180 / M_PI);
+        double e2 = 0;
+        for (int i = 0; i < n; ++i) e2 += (ours[i] - theirs[i]).squaredNorm();
+        worst_rms = std::max(worst_rms, std::sqrt(e2 / n) / model->bbox_diagonal);
+    }
+    MESSAGE("soft spin over 1 s: orientation " << worst_angle << " deg, node rms " << 100 * worst_rms
+                                               << " % of the diagonal from the reference");
+    // Measured 2026-12-21: 3.8 deg, 2.3 %; with the rest inertia (before) 37 deg, 21 %. What is
+    // left is second order: I(q) and the centrifugal field are first order in q (RUNTIME.md).
+    CHECK(worst_angle < 6.0);
+    CHECK(worst_rms < 0.04);
+}

@@ -125,8 +125,17 @@ struct Model {
     double frame_mass = 0;                         ///< total lumped mass [kg]
     Eigen::Vector3d frame_com = Eigen::Vector3d::Zero();      ///< rest centre of mass [m]
     Eigen::Matrix3d frame_inertia = Eigen::Matrix3d::Zero();  ///< about frame_com, model axes [kg m^2]
+    /// First-order change of frame_inertia with the modal coordinates: column j is
+    /// dI/dq_j = sum_i m_i (2 (r_i . phi_ij) 1 - r_i phi_ij^T - phi_ij r_i^T) (r_i = X_i - c, all
+    /// copies), packed (xx, yy, zz, xy, xz, yz). A free body turns with the inertia of its
+    /// deformed shape, I(q) = frame_inertia + sum_j q_j dI/dq_j (frame_inertia_at), which is what
+    /// makes the centrifugal load on the modes conservative (docs/RUNTIME.md "Floating frame").
+    /// Derived by finalize(), not stored in the file. Empty when anchored.
+    Eigen::Matrix<double, 6, Eigen::Dynamic> frame_inertia_modes;
     double bbox_diagonal = 0;                 ///< of the rest nodes [m]
 
+    /// I(q) of a free model, first order in q (frame_inertia_modes), model axes [kg m^2].
+    [[nodiscard]] Eigen::Matrix3d frame_inertia_at(const Eigen::VectorXd& q) const;
     /// Free reduced DOFs left after the boundary constraints (total_modes - rank G).
     [[nodiscard]] int free_dofs() const { return total_modes - boundary_rank; }
     /// Region index that owns local copies of input node `node` (first one), -1 if none.

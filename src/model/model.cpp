@@ -26,6 +26,17 @@ namespace {
 bool finite(const Eigen::MatrixXd& m) { return m.allFinite(); }
 }  // namespace
 
+Eigen::Matrix3d Model::frame_inertia_at(const Eigen::VectorXd& q) const {
+    Eigen::Matrix3d I = frame_inertia;
+    if (frame_inertia_modes.cols() != q.size() || q.size() == 0) return I;
+    const Eigen::Matrix<double, 6, 1> d = frame_inertia_modes * q;
+    I(0, 0) += d[0], I(1, 1) += d[1], I(2, 2) += d[2];
+    I(0, 1) += d[3], I(1, 0) += d[3];
+    I(0, 2) += d[4], I(2, 0) += d[4];
+    I(1, 2) += d[5], I(2, 1) += d[5];
+    return I;
+}
+
 Status Model::finalize() {
     const int n = static_cast<int>(rest_positions.size());
     if (n == 0 || tets.empty() || regions.empty()) return Status::error("model: empty (no nodes, tets or regions)");
@@ -188,7 +199,25 @@ Status Model::finalize() {
             frame_inertia += R.node_mass[i] * (r.squaredNorm() * Eigen::Matrix3d::Identity() - r * r.transpose());
         }
     floating_G.resize(0, total_modes);
+    frame_inertia_modes.resize(6, 0);
     if (floating) {
+        frame_inertia_modes.setZero(6, total_modes);
+        for (const auto& R : regions)
+            for (int i = 0; i < R.local_nodes() && R.modes() > 0; ++i) {
+                const double mi = R.node_mass[i];
+                const Eigen::Vector3d r = rest_positions[R.nodes[i]] - frame_com;
+                for (int j = 0; j < R.modes(); ++j) {
+                    const Eigen::Vector3d u = R.phi.block<3, 1>(3 * i, j);
+                    const double ru = 2 * r.dot(u);
+                    auto col = frame_inertia_modes.col(R.offset + j);
+                    col[0] += mi * (ru - 2 * r.x() * u.x());
+                    col[1] += mi * (ru - 2 * r.y() * u.y());
+                    col[2] += mi * (ru - 2 * r.z() * u.z());
+                    col[3] -= mi * (r.x() * u.y() + u.x() * r.y());
+                    col[4] -= mi * (r.x() * u.z() + u.x() * r.z());
+                    col[5] -= mi * (r.y() * u.z() + u.y() * r.z());
+                }
+            }
         floating_G.setZero(6, total_modes);
         for (const auto& R : regions)
             for (int i = 0; i < R.local_nodes() && R.modes() > 0; ++i) {

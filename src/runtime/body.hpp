@@ -44,8 +44,12 @@ struct Frame {
     Eigen::Quaterniond R = Eigen::Quaterniond::Identity();  ///< model -> world rotation
     Eigen::Vector3d V = Eigen::Vector3d::Zero();  ///< centre-of-mass velocity, world [m/s]
     Eigen::Vector3d L = Eigen::Vector3d::Zero();  ///< angular momentum about the com, world [kg m^2/s]
-    Eigen::Matrix3d P = Eigen::Matrix3d::Identity();  ///< principal axes (model frame), det +1
-    Eigen::Vector3d I = Eigen::Vector3d::Ones();  ///< principal moments [kg m^2]
+    /// Principal axes (model frame, det +1) and moments [kg m^2] of the inertia of the body's
+    /// current shape, Model::frame_inertia_at(q), set by set_frame_inertia whenever q changes.
+    Eigen::Matrix3d P = Eigen::Matrix3d::Identity();
+    Eigen::Vector3d I = Eigen::Vector3d::Ones();
+    /// That inertia, model axes [kg m^2].
+    [[nodiscard]] Eigen::Matrix3d inertia() const { return P * I.asDiagonal() * P.transpose(); }
     /// Angular velocity, world [rad/s].
     [[nodiscard]] Eigen::Vector3d omega() const {
         const Eigen::Matrix3d Rm = R.toRotationMatrix();
@@ -190,6 +194,11 @@ Eigen::Vector3d copy_position(const Body& body, const Eigen::VectorXd& q, int co
 void sync_transform(Body& body);
 /// Initialises the frame of a floating body from desc (transform, velocities).
 void init_frame(Body& body, const Eigen::Vector3d& v_world, const Eigen::Vector3d& omega_world);
+/// Sets the frame's principal axes and moments from the inertia of the shape at body.q
+/// (Model::frame_inertia_at; moments floored at 1/10 of the smallest rest moment, so that a
+/// finite but absurd q cannot make it singular). The angular momentum L is kept, so the
+/// angular velocity follows the shape: a body that stretches as it spins turns slower.
+void set_frame_inertia(Body& body);
 
 /// Model-space positions of every node copy (3 per copy).
 void copy_positions(const Body& body, std::vector<double>& out);

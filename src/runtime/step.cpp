@@ -465,7 +465,7 @@ Status commit_step(Body& b, StepWork& w) {
         Frame F = b.frame;  // committed only when finite
         if (frame_in_kkt) {
             F.V = Rt * V1;
-            F.L = Rt * (m.frame_inertia * W1);
+            F.L = Rt * (F.inertia() * W1);  // the inertia W1 was solved with (I(q0): w.Iinv)
             F.p += h * F.V;
             // The KKT solve gave the momenta after the constraint and external impulses;
             // rotate with the exact torque-free flow of those momenta (as in free flight).
@@ -486,6 +486,9 @@ Status commit_step(Body& b, StepWork& w) {
     }
     b.q = q1;
     b.v = v1;
+    // The frame turns with the inertia of the new shape (angular momentum kept): the kinetic
+    // energy of the spin 1/2 L.I(q)^-1 L then pays for the centrifugal work on the modes.
+    if (b.floating) set_frame_inertia(b);
     if (w.frame_in_kkt) {
         // Post-stabilisation: the rotation update R1 = R0 exp(h w1) drifts hard position
         // constraints by O(h^2 w^2 r) (the rows are linear in the rotation). Shift the frame

@@ -296,6 +296,7 @@ Status World::set_state(BodyId id, const Eigen::VectorXd& q, const Eigen::Vector
     if (auto st = rt::check_coordinates(*b, 1e-3 * v, "set_state: velocity"); !st) return st;
     b->q = q;
     b->v = v;
+    if (b->floating) rt::set_frame_inertia(*b);  // L kept: the spin follows the new shape
     rt::wake(*b);
     return Status::ok();
 }
@@ -716,7 +717,7 @@ Status World::set_frame_velocity(BodyId id, const Eigen::Vector3d& v, const Eige
     if (!v.allFinite() || !w.allFinite()) return Status::error("set_frame_velocity: non-finite velocity");
     b->frame.V = v;
     const Eigen::Matrix3d R = b->frame.R.toRotationMatrix();
-    b->frame.L = R * b->model->frame_inertia * (R.transpose() * w);
+    b->frame.L = R * b->frame.inertia() * (R.transpose() * w);
     rt::wake(*b);
     return Status::ok();
 }
