@@ -10,7 +10,9 @@
 #include <string>
 #include <vector>
 
+#include "hybridmodal/model.hpp"
 #include "hybridmodal/scene.hpp"
+#include "hybridmodal/world.hpp"
 #include "test_util.hpp"
 
 using hm::SceneDesc;
@@ -697,6 +699,66 @@ TEST_CASE("scene: the shipped scenes load") {
         CHECK(r->initial.velocity == Eigen::Vector3d(1, 3, 0));
         CHECK(r->initial.angular_velocity == Eigen::Vector3d(0, 2, 1));
     }
+}
+
+// hm::body_desc is the one scene -> BodyDesc fill (simulate, render, view, the evaluation
+// harness): every per-body simulation key, each at a value other than its default, reaches
+// the BodyDesc (a field dropped from the fill fails here), and the initial state places it.
+TEST_CASE("scene: body_desc carries every simulation setting and the initial state") {
+    const char* const text = R"({
+      "mesh": "bar.node",
+      "surface": "bar.obj",
+      "materials": {"rubber": {"E": 1e6, "nu": 0.45, "rho": 1100}},
+      "regions": [{"name": "bar", "kind": "deformable", "material": "rubber"}],
+      "simulation": {"dt": 0.004, "integrator": "newmark", "damping": {"alpha": 0.7, "beta": 0.003},
+                     "gravity": [0, 0, -3], "warping": false, "rigid_kinematics": "warped",
+                     "force_projection": "rotated", "contact_samples": "render_surface"},
+      "initial": {"position": [1, 2, 3], "rotation": [0, 0, 1.5707963267948966], "velocity": [1, -2, 0.5],
+                  "angular_velocity": [0.25, 0, -4]}
+    })";
+    const auto r = parse(text);
+    REQUIRE(r.is_ok());
+    const hm::SimulationDesc& sim = r->simulation;
+    // The scene sets every simulation key away from its default (else this test proves less).
+    const hm::SimulationDesc def;
+    CHECK(sim.dt != def.dt);
+    CHECK(sim.gravity != def.gravity);
+    const hm::BodyDesc bdef;
+    CHECK(sim.integrator != bdef.integrator);
+    CHECK(sim.alpha != bdef.alpha);
+    CHECK(sim.beta != bdef.beta);
+    CHECK(sim.warping != bdef.warping);
+    CHECK(sim.rigid_kinematics != bdef.rigid_kinematics);
+    CHECK(sim.force_projection != bdef.force_projection);
+    CHECK(sim.contact_samples != bdef.contact_samples);
+
+    hm::Model m;
+    m.frame_com = Eigen::Vector3d(0.5, 0, 0);
+    const hm::BodyDesc bd = hm::body_desc(sim, r->initial, m);
+    CHECK(bd.integrator == hm::Integrator::Newmark);
+    CHECK(bd.alpha == 0.7);
+    CHECK(bd.beta == 0.003);
+    CHECK(!bd.warping);
+    CHECK(bd.rigid_kinematics == hm::RigidKinematics::Warped);
+    CHECK(bd.force_projection == hm::ForceProjection::Rotated);
+    CHECK(bd.contact_samples == hm::ContactSamples::RenderSurface);
+    CHECK(bd.linear_velocity == Eigen::Vector3d(1, -2, 0.5));
+    CHECK(bd.angular_velocity == Eigen::Vector3d(0.25, 0, -4));
+    // Turned by pi/2 about z about the centre of mass, which lands on "position".
+    CHECK((bd.transform * m.frame_com - Eigen::Vector3d(1, 2, 3)).norm() < 1e-12);
+    CHECK((bd.transform.linear() * Eigen::Vector3d::UnitX() - Eigen::Vector3d::UnitY()).norm() < 1e-12);
+    // What BodyDesc has that the scene does not set keeps its default.
+    CHECK(bd.gravity == bdef.gravity);
+    CHECK(bd.collide == bdef.collide);
+    CHECK(bd.allow_sleep == bdef.allow_sleep);
+    CHECK(bd.max_constraint_iterations == bdef.max_constraint_iterations);
+    CHECK(bd.constraint_tolerance == bdef.constraint_tolerance);
+
+    // No initial state: the body where the model is, at rest.
+    const hm::BodyDesc rest = hm::body_desc(sim, hm::InitialState{}, m);
+    CHECK(rest.transform.matrix().isApprox(Eigen::Isometry3d::Identity().matrix()));
+    CHECK(rest.linear_velocity.isZero());
+    CHECK(rest.angular_velocity.isZero());
 }
 
 TEST_CASE("scene: eval_keys interpolates and holds") {

@@ -178,4 +178,18 @@ Result<SceneDesc> load_scene(const std::string& path);
 /// Evaluates keyframes at time t (linear interpolation, held before the first and after the last).
 Eigen::Vector3d eval_keys(const std::vector<std::array<double, 4>>& keys, double t);
 
+struct BodyDesc;  // world.hpp
+struct Model;     // model.hpp
+
+/// The BodyDesc of a scene's body (include world.hpp to call it; bake component,
+/// src/scene/scene_body.cpp): every per-body simulation setting of `sim` (integrator,
+/// damping alpha and beta, warping, rigid_kinematics, force_projection, contact_samples)
+/// and the placement of `in` (one element of SceneDesc::instances, or SceneDesc::initial):
+/// the model rotated by in.rotation about its centre of mass m.frame_com, which is then put
+/// at in.position (kept where it is if unset), with in.velocity and in.angular_velocity
+/// (World::create_body uses them for a free body only). dt and gravity are the world's and
+/// the step's, not the body's. The one fill that `simulate`, `render`, `view` and the
+/// evaluation harness's reduced run use.
+BodyDesc body_desc(const SimulationDesc& sim, const InitialState& in, const Model& m);
+
 }  // namespace hm

@@ -21,27 +21,9 @@ BodyDesc scene_body_desc(const SceneDesc& scene, const SimulationDesc& sim, cons
 }
 
 BodyDesc scene_body_desc(const InitialState& in, const SimulationDesc& sim, const Model& m, std::string* warning) {
-    BodyDesc bd;
-    bd.integrator = sim.integrator;
-    bd.alpha = sim.alpha;
-    bd.beta = sim.beta;
-    bd.warping = sim.warping;
-    bd.rigid_kinematics = sim.rigid_kinematics;
-    bd.force_projection = sim.force_projection;
-    bd.contact_samples = sim.contact_samples;
-    // Initial state about the centre of mass (free bodies): rotation about the com, then placed.
-    const double angle = in.rotation.norm();
-    const Eigen::Matrix3d R =
-        angle > 0 ? Eigen::AngleAxisd(angle, in.rotation / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();
-    const Eigen::Vector3d c = m.frame_com;
-    const Eigen::Vector3d target = in.position ? *in.position : c;
-    bd.transform.linear() = R;
-    bd.transform.translation() = target - R * c;
-    bd.linear_velocity = in.velocity;
-    bd.angular_velocity = in.angular_velocity;
     if (warning && !m.floating && (in.velocity.norm() > 0 || in.angular_velocity.norm() > 0))
         *warning = "initial velocities ignored: the body is anchored";
-    return bd;
+    return body_desc(sim, in, m);
 }
 
 std::vector<InitialState> scene_instances(const SceneDesc& scene) {

@@ -24,8 +24,8 @@ namespace hm::cli {
 /// The model's regions match the scene's (count and names), else an error saying which.
 Status check_model_matches(const Model& m, const SceneDesc& s);
 
-/// BodyDesc of the scene's body. `warning` (may be null) gets a message when the
-/// scene gives initial velocities to an anchored body (they are ignored).
+/// BodyDesc of the scene's body (hm::body_desc, scene.hpp). `warning` (may be null) gets a
+/// message when the scene gives initial velocities to an anchored body (they are ignored).
 BodyDesc scene_body_desc(const SceneDesc& scene, const SimulationDesc& sim, const Model& m, std::string* warning);
 /// The same for one initial state (an element of scene.instances).
 BodyDesc scene_body_desc(const InitialState& in, const SimulationDesc& sim, const Model& m, std::string* warning);

@@ -21,19 +21,6 @@ const InitialState& scene_initial(const SceneDesc& scene) {
     return scene.instances.size() == 1 ? scene.instances[0] : scene.initial;
 }
 
-Eigen::Isometry3d initial_transform(const SceneDesc& scene, const Model& m) {
-    const auto& in = scene_initial(scene);
-    const double angle = in.rotation.norm();
-    const Eigen::Matrix3d R =
-        angle > 0 ? Eigen::AngleAxisd(angle, in.rotation / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();
-    const Eigen::Vector3d c = m.frame_com;
-    const Eigen::Vector3d target = in.position ? *in.position : c;
-    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-    T.linear() = R;
-    T.translation() = target - R * c;
-    return T;
-}
-
 // Stiffness [N/m] of a soft drag: the scene's, else the default (as SceneActions, simulate).
 double soft_drag_stiffness(const ActionDesc& a) { return a.stiffness > 0 ? a.stiffness : 1e3; }
 
@@ -198,7 +185,8 @@ Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const 
     if (!(k.dt_scale > 0)) return Result<ReducedRun>::failure("run_reduced: dt scale must be positive");
     const double dt = sim.dt * k.dt_scale;
     const int steps = std::max(1, static_cast<int>(std::lround(o.frames / k.dt_scale)));
-    const Eigen::Isometry3d T0 = initial_transform(scene, m);
+    const BodyDesc bd = body_desc(sim, scene_initial(scene), m);  // the scene's settings and placement
+    const Eigen::Isometry3d T0 = bd.transform;
     const int n = static_cast<int>(m.rest_positions.size());
 
     ReducedRun best;
@@ -213,17 +201,6 @@ Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const 
         wd.threads = 1;
         World world(wd);
         world.set_backend(o.backend ? o.backend() : make_cpu_backend(1));
-        BodyDesc bd;
-        bd.transform = T0;
-        bd.integrator = sim.integrator;
-        bd.alpha = sim.alpha;
-        bd.beta = sim.beta;
-        bd.warping = sim.warping;
-        bd.rigid_kinematics = sim.rigid_kinematics;
-        bd.force_projection = sim.force_projection;
-        bd.contact_samples = sim.contact_samples;
-        bd.linear_velocity = scene_initial(scene).velocity;
-        bd.angular_velocity = scene_initial(scene).angular_velocity;
         for (size_t i = 0; i < colliders->size(); ++i)
             if (auto id = world.add_collider((*colliders)[i]); !id)
                 return Status::error("run_reduced: colliders[" + std::to_string(i) + "]: " + id.message());

@@ -83,41 +83,21 @@ void place_at_frame(BodyDesc& bd, const FrameState& f, const Model& m) {
     bd.angular_velocity = f.angular_velocity;
 }
 
-// A body placed as a scene's initial state (or instance) says.
-void place_initial(BodyDesc& bd, const InitialState& in, const Model& m) {
-    const Eigen::Matrix3d R = rot(in.rotation);
-    const Eigen::Vector3d target = in.position ? *in.position : m.frame_com;
-    bd.transform.linear() = R;
-    bd.transform.translation() = target - R * m.frame_com;
-    if (m.floating) {
-        bd.linear_velocity = in.velocity;
-        bd.angular_velocity = in.angular_velocity;
-    }
-}
-
 }  // namespace
 
-BodyDesc ViewerSim::body_desc() const {
-    const SimulationDesc& sim = scene_.simulation;
-    BodyDesc bd;
-    bd.integrator = sim.integrator;
-    bd.alpha = sim.alpha;
-    bd.beta = sim.beta;
-    bd.warping = warping_;
-    bd.rigid_kinematics = sim.rigid_kinematics;
-    bd.contact_samples = sim.contact_samples;
+BodyDesc ViewerSim::body_desc(const InitialState& in) const {
+    BodyDesc bd = hm::body_desc(scene_.simulation, in, *model_);
+    bd.warping = warping_;  // the viewer's toggle
     return bd;
 }
 
 Status ViewerSim::create_body(const std::optional<FrameState>& keep) {
     const Model& m = *model_;
-    BodyDesc bd = body_desc();
+    BodyDesc bd = body_desc(scene_.initial);
     if (keep && keep->floating && m.floating) {
         place_at_frame(bd, *keep, m);
     } else if (keep) {
         bd.transform = desc_.transform;  // anchored: the same placement
-    } else {
-        place_initial(bd, scene_.initial, m);
     }
     auto b = world_.create_body(model_, bd);
     if (!b) return b.status();
@@ -129,10 +109,9 @@ Status ViewerSim::create_body(const std::optional<FrameState>& keep) {
 Status ViewerSim::create_other_bodies(const std::vector<std::optional<FrameState>>& keep) {
     const Model& m = *model_;
     for (size_t i = 1; i < scene_.instances.size(); ++i) {
-        BodyDesc bd = body_desc();
+        BodyDesc bd = body_desc(scene_.instances[i]);
         const std::optional<FrameState>* k = i - 1 < keep.size() ? &keep[i - 1] : nullptr;
         if (k && *k && (*k)->floating && m.floating) place_at_frame(bd, **k, m);
-        else place_initial(bd, scene_.instances[i], m);
         auto b = world_.create_body(model_, bd);
         if (!b) return Status::error(scene_.path + ": instances[" + std::to_string(i) + "]: " + b.message());
         others_.push_back(*b);

@@ -106,7 +106,8 @@ public:
 
 private:
     ViewerSim() = default;
-    BodyDesc body_desc() const;  ///< the scene's simulation settings and the viewer's warping
+    /// hm::body_desc (the scene's simulation settings, `in` placed) with the viewer's warping.
+    BodyDesc body_desc(const InitialState& in) const;
     Status create_body(const std::optional<FrameState>& keep);
     /// Bodies of instances[1..]; `keep` (one per body, may be empty): their floating frames.
     Status create_other_bodies(const std::vector<std::optional<FrameState>>& keep);
