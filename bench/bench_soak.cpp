@@ -23,6 +23,10 @@
 //   documented open finding (docs/STABILITY.md): its gain is reported as "open" and does not
 //   fail the run, but it must still stay finite, and if it passes the run fails (take it off
 //   the list). Exit 0: all pass; 1: a scene failed; 2: usage or load error.
+// Reported (markdown and JSON alike): the worst excess E - bound [J] over the checked steps, its
+// step and the tolerance at that step (JSON worst_excess, worst_excess_step,
+// worst_excess_tolerance, worst_excess_energy_scale); JSON energy_scale / tolerance are S and tol
+// at the end of the run.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -49,6 +53,7 @@ struct Soak {
     double dt = 0, bake_s = 0, wall_s = 0, step_s = 0, drive_end = 0;
     double max_abs_q = 0, max_abs_v = 0, max_abs_x = 0;
     double e0 = 0, e_max = 0, e_end = 0, e_ref = 0, work = 0, scale = 0, worst_excess = -1e300;
+    double worst_scale = 0;  // S at the step of the worst excess (the criterion's tol there: kRelTol S)
     int worst_step = 0;
     bool finite = true, energy_ok = true;
     nlohmann::json trace = nlohmann::json::array();
@@ -240,7 +245,7 @@ Soak run(const std::string& path, int steps, int trace_points) {
         }
         if (checked) {
             const double excess = E - bound;
-            if (excess > r.worst_excess) r.worst_excess = excess, r.worst_step = s;
+            if (excess > r.worst_excess) r.worst_excess = excess, r.worst_step = s, r.worst_scale = r.scale;
             if (excess > kRelTol * r.scale && r.energy_ok) {
                 r.energy_ok = false;
                 r.first_gain_step = s;
@@ -301,8 +306,8 @@ int main(int argc, char** argv) {
     }
     std::string md =
         "| scene | kind | bodies | modes | steps | dt [s] | bake [s] | wall [s] | step us | max abs q | max abs x [m] | "
-        "E start [J] | E max [J] | E end [J] | work in [J] | bound [J] | worst excess / S | verdict |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+        "E start [J] | E max [J] | E end [J] | work in [J] | bound [J] | worst excess [J] (step) | tol at that step [J] | verdict |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     nlohmann::json out = nlohmann::json::array();
     bool all_ok = true, load_error = false;
     for (const auto& path : scenes) {
@@ -319,12 +324,19 @@ int main(int argc, char** argv) {
         } else {
             all_ok = all_ok && ok;
         }
+        // The worst E - bound in joules, its step, and the tolerance the criterion applied there
+        // (1e-6 S with S so far at that step), as the JSON's worst_excess, worst_excess_step and
+        // worst_excess_tolerance; n/a when no step was checked (the drive had not ended).
+        const bool checked = r.worst_excess > -1e299;
+        const std::string worst =
+            checked ? fmt(r.worst_excess, "%+.3g") + " (" + std::to_string(r.worst_step) + ")" : std::string("n/a");
+        const std::string worst_tol = checked ? fmt(kRelTol * r.worst_scale, "%.3g") : std::string("n/a");
         const std::string bound = r.kind == "undriven" ? "E start" : r.kind == "driven (forces)" ? "E start + work" : "E(T_d = " + fmt(r.drive_end) + " s)";
         md += "| " + r.scene + " | " + r.kind + " | " + std::to_string(r.bodies) + " | " + std::to_string(r.modes) + " | " +
               std::to_string(r.steps_done) + " | " + fmt(r.dt) + " | " + fmt(r.bake_s, "%.2f") + " | " + fmt(r.wall_s, "%.1f") + " | " +
               fmt(r.steps_done ? 1e6 * r.step_s / r.steps_done : 0, "%.0f") + " | " + fmt(r.max_abs_q, "%.3g") + " | " +
               fmt(r.max_abs_x, "%.3g") + " | " + fmt(r.e0) + " | " + fmt(r.e_max) + " | " + fmt(r.e_end) + " | " + fmt(r.work, "%.4g") +
-              " | " + bound + " | " + (r.worst_excess > -1e299 ? fmt(r.worst_excess / r.scale, "%.2e") : std::string("n/a")) + " | " + verdict + " |\n";
+              " | " + bound + " | " + worst + " | " + worst_tol + " | " + verdict + " |\n";
         std::printf("%s: %s (%d steps, %.1f s; %s)\n", r.scene.c_str(), verdict.c_str(), r.steps_done, r.wall_s, r.note.c_str());
         std::fflush(stdout);
         out.push_back({{"scene", r.scene}, {"kind", r.kind}, {"bodies", r.bodies}, {"modes", r.modes}, {"steps", r.steps_done},
@@ -333,6 +345,7 @@ int main(int argc, char** argv) {
                        {"energy_start", r.e0}, {"energy_max", r.e_max}, {"energy_end", r.e_end}, {"energy_at_drive_end", r.e_ref},
                        {"work_in", r.work}, {"energy_scale", r.scale}, {"tolerance", kRelTol * r.scale},
                        {"worst_excess", r.worst_excess}, {"worst_excess_step", r.worst_step},
+                       {"worst_excess_energy_scale", r.worst_scale}, {"worst_excess_tolerance", kRelTol * r.worst_scale},
                        {"first_gain_step", r.first_gain_step}, {"finite", r.finite}, {"energy_ok", r.energy_ok},
                        {"failure", r.failure}, {"verdict", verdict}, {"trace", r.trace}});
     }
