@@ -95,6 +95,23 @@ private:
 /// against the slip, restitution e <= 1); only a penetration deeper than the slop at the
 /// start of a step (an initial overlap, or a curved surface's linearisation) is pushed
 /// out, in one step. Colliders are kinematic (set_collider_pose), never pushed.
+///
+/// BODY-BODY CONTACT (ContactDesc::bodies; docs/CONTACT.md "Reference"). Several bodies are one
+/// FEM system on the disjoint union of their meshes (make_body_union: body b owns a node range;
+/// one step matrix, one factorisation, so all contacts are coupled exactly). In step 2, each
+/// tested node i of body a is also tested against every other body b: the nearest of b's
+/// tet-boundary triangles to i at the start of the step (both bodies at x0; ties at an edge or
+/// corner go to the face whose normal points most towards i; the face i pressed on last step is
+/// kept while it is within slop + margin of the nearest), a contact when the planned step brings
+/// the gap along that face's outward normal n below the margin (a node deeper than a quarter of
+/// b's diagonal is left alone; no swept test between bodies). The contact point on b is the
+/// closest point's barycentric combination of the triangle's nodes with weights w, fixed for
+/// the step, so the gap is linear in v:
+///   g(v) = n.(x0_i - sum_j w_j x0_j) + h n.(v_i - sum_j w_j v_j),
+/// and the impulse acts +B lambda on node i and -w_j B lambda on the triangle's nodes (equal
+/// and opposite: momentum is kept). The same conditions and sweeps as collider contacts, with
+/// body_friction and body_restitution. Both ways (b's nodes against a's triangles too), as the
+/// runtime does. Self-contact is not detected.
 class CorotationalFem {
 public:
     /// Contact settings of the reference (lengths as fractions of the mesh's bbox diagonal).
@@ -109,6 +126,14 @@ public:
         double tolerance = 1e-8;             ///< stop when a sweep changes no velocity by more than
                                              ///< tolerance * diag / h [m/s] (> 0)
         int max_detection_passes = 4;        ///< >= 1
+        /// BODIES: per node, the body it belongs to (empty: the mesh is one body). With two or
+        /// more bodies the mesh is their disjoint union (make_body_union; no tet may join two
+        /// bodies) and bodies touch each other: every tested node against the tet-boundary
+        /// triangles of every other body (below). margin and slop are then fractions of each
+        /// body's own diagonal (as the runtime's), not of the whole mesh's.
+        std::vector<int32_t> bodies;
+        double body_friction = 0.5;          ///< Coulomb mu between two bodies (the runtime's default)
+        double body_restitution = 0;         ///< restitution between two bodies, in [0, 1]
     };
     /// What the last step's contact did.
     struct ContactStats {
@@ -120,6 +145,8 @@ public:
         bool converged = true;         ///< the sweeps reached the tolerance in every pass
         double max_penetration = 0;    ///< deepest tested node inside a collider at the end of the step [m]
         double normal_impulse = 0;     ///< sum of ln [N s]
+        int body_active = 0;           ///< active contacts between two bodies (of `active`)
+        double max_body_penetration = 0;  ///< deepest tested node inside another body at the end of the step [m]
     };
     struct Desc {
         std::vector<double> E, nu, rho;      ///< per tet ([Pa], -, [kg/m^3]); E, nu of rigid tets are replaced
@@ -206,5 +233,15 @@ private:
     double rigid_E_ = 0;
     Status status_;
 };
+
+/// Several meshes as one (their disjoint union, in order): nodes and tets of mesh k follow those
+/// of mesh k-1. `body` (one per node) is ContactDesc::bodies; node_offset[k] the first node of
+/// mesh k (node_offset.back() = all nodes), tet_offset likewise for tets.
+struct BodyUnion {
+    TetMesh mesh;
+    std::vector<int32_t> body;
+    std::vector<int32_t> node_offset, tet_offset;
+};
+BodyUnion make_body_union(const std::vector<TetMesh>& meshes);
 
 }  // namespace hm::reference

@@ -35,6 +35,10 @@ struct CorotationalFem::Impl {
     std::vector<int32_t> contact_nodes;  // tested (free) nodes
     CorotationalFem::ContactDesc contact;
     double diag = 0;                     // rest bbox diagonal [m]
+    std::vector<double> node_diag;       // per node: its body's rest bbox diagonal [m]
+    std::vector<int32_t> body;           // per node: its body (bodies > 1 only)
+    std::vector<std::vector<std::array<int32_t, 3>>> faces;  // per body: outward boundary triangles
+    std::map<std::pair<int, int>, std::array<int32_t, 3>> last_face;  // body-body: last step's faces
     CorotationalFem::ContactStats last;
     std::map<std::pair<int, int>, Eigen::Vector3d> warm;  // last step's impulses (warm start)
     // Soft position constraints (springs to targets).
@@ -91,6 +95,21 @@ Status validate(const TetMesh& mesh, const CorotationalFem::Desc& d) {
     if (c.max_iterations < 1) return fail("contact.max_iterations must be >= 1");
     if (!(c.tolerance > 0) || !std::isfinite(c.tolerance)) return fail("contact.tolerance must be finite and > 0");
     if (c.max_detection_passes < 1) return fail("contact.max_detection_passes must be >= 1");
+    if (!c.bodies.empty()) {
+        if (c.bodies.size() != static_cast<size_t>(n)) return fail("contact.bodies needs one body per node or none");
+        for (size_t i = 0; i < c.bodies.size(); ++i)
+            if (c.bodies[i] < 0 || c.bodies[i] >= n)
+                return fail("contact.bodies[" + std::to_string(i) + "] = " + std::to_string(c.bodies[i]) +
+                            " is not a body index (0 .. nodes - 1)");
+        for (size_t e = 0; e < nt; ++e)
+            for (int a : mesh.tets[e])
+                if (c.bodies[a] != c.bodies[mesh.tets[e][0]])
+                    return fail("contact.bodies: tet " + std::to_string(e) + " joins two bodies");
+    }
+    if (!(c.body_friction >= 0) || !std::isfinite(c.body_friction))
+        return fail("contact.body_friction must be finite and >= 0");
+    if (!(c.body_restitution >= 0 && c.body_restitution <= 1))
+        return fail("contact.body_restitution must be in [0, 1]");
     for (size_t k = 0; k < c.nodes.size(); ++k)
         if (c.nodes[k] < 0 || c.nodes[k] >= n)
             return fail("contact.nodes[" + std::to_string(k) + "] = " + std::to_string(c.nodes[k]) +
@@ -218,9 +237,25 @@ CorotationalFem::CorotationalFem(const TetMesh& mesh, const Desc& d) : impl_(std
     Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = -lo;
     for (const auto& p : mesh.nodes) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
     I.diag = n > 0 ? (hi - lo).norm() : 0.0;
+    // Bodies: each one's diagonal (margin and slop scale with it) and boundary triangles.
+    int nbodies = 1;
+    for (int32_t b : d.contact.bodies) nbodies = std::max(nbodies, b + 1);
+    const auto bfaces = boundary_faces(mesh);
+    I.node_diag.assign(n, I.diag);
+    if (nbodies > 1) {
+        I.body = d.contact.bodies;
+        std::vector<Eigen::Vector3d> blo(nbodies, Eigen::Vector3d::Constant(1e300)), bhi(nbodies, -blo[0]);
+        for (int i = 0; i < n; ++i) {
+            blo[I.body[i]] = blo[I.body[i]].cwiseMin(mesh.nodes[i]);
+            bhi[I.body[i]] = bhi[I.body[i]].cwiseMax(mesh.nodes[i]);
+        }
+        for (int i = 0; i < n; ++i) I.node_diag[i] = (bhi[I.body[i]] - blo[I.body[i]]).norm();
+        I.faces.resize(nbodies);
+        for (const auto& f : bfaces) I.faces[I.body[f[0]]].push_back(f);
+    }
     std::vector<uint8_t> tested(n, 0);
     if (d.contact.nodes.empty()) {
-        for (const auto& f : boundary_faces(mesh))
+        for (const auto& f : bfaces)
             for (int32_t a : f) tested[a] = 1;
     } else {
         for (int32_t a : d.contact.nodes) tested[a] = 1;
@@ -375,11 +410,19 @@ Status CorotationalFem::step(double h, const Eigen::VectorXd& f_ext) {
     Eigen::VectorXd v = Eigen::VectorXd::Zero(x_.size());
     for (int k = 0; k < I.nf; ++k) v[I.dof_of_free[k]] = vf[k];
     ContactStats cstats;
-    if (!I.colliders.empty() && !I.contact_nodes.empty()) {
+    if ((!I.colliders.empty() || I.faces.size() > 1) && !I.contact_nodes.empty()) {
         detail::ContactStep cs;
         cs.h = h;
-        cs.margin = I.contact.margin * I.diag;
-        cs.slop = I.contact.slop * I.diag;
+        cs.margin = I.contact.margin;
+        cs.slop = I.contact.slop;
+        cs.node_diag = &I.node_diag;
+        if (I.faces.size() > 1) {
+            cs.body_of_node = &I.body;
+            cs.faces = &I.faces;
+            cs.body_friction = I.contact.body_friction;
+            cs.body_restitution = I.contact.body_restitution;
+            cs.last_face = &I.last_face;
+        }
         cs.restitution_speed = I.contact.restitution_speed;
         cs.velocity_tol = I.contact.tolerance * std::max(I.diag, 1e-12) / h;
         cs.max_iterations = I.contact.max_iterations;
@@ -400,6 +443,25 @@ Status CorotationalFem::step(double h, const Eigen::VectorXd& f_ext) {
     v_ = std::move(v);
     x_ += h * v_;
     return Status::ok();
+}
+
+BodyUnion make_body_union(const std::vector<TetMesh>& meshes) {
+    BodyUnion u;
+    u.node_offset.push_back(0);
+    u.tet_offset.push_back(0);
+    for (size_t k = 0; k < meshes.size(); ++k) {
+        const TetMesh& m = meshes[k];
+        const int32_t off = u.node_offset.back();
+        u.mesh.nodes.insert(u.mesh.nodes.end(), m.nodes.begin(), m.nodes.end());
+        for (const auto& t : m.tets) u.mesh.tets.push_back({t[0] + off, t[1] + off, t[2] + off, t[3] + off});
+        for (size_t e = 0; e < m.tets.size(); ++e)
+            u.mesh.tet_attribute.push_back(e < m.tet_attribute.size() ? m.tet_attribute[e] : 0);
+        u.body.insert(u.body.end(), m.nodes.size(), static_cast<int32_t>(k));
+        u.node_offset.push_back(off + static_cast<int32_t>(m.nodes.size()));
+        u.tet_offset.push_back(u.tet_offset.back() + static_cast<int32_t>(m.tets.size()));
+    }
+    u.mesh.source = "union of " + std::to_string(meshes.size()) + " meshes";
+    return u;
 }
 
 Result<CorotationalFem::Desc> CorotationalFem::from_scene(const TetMesh& mesh, const SceneDesc& scene,
