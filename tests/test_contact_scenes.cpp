@@ -126,10 +126,10 @@ TEST_CASE("simulate: a bad collider is an error naming its JSON path") {
     CHECK_MESSAGE(b.out.find("no_such_ground.obj") != std::string::npos, b.out);
 }
 
-TEST_CASE("tradeoff: a one-body contact scene is compared with the contact reference; several instances are refused") {
+TEST_CASE("tradeoff: a one-body and a two-body contact scene are compared with the contact reference") {
     // One soft box (bar1) dropped 5 cm onto the plane: the reference has the plane too, so the
     // errors are finite and small (the two solvers agree on where the box rests: under 5 % of
-    // the diagonal). The two-box scene above is refused with a message naming "instances".
+    // the diagonal). The two-box scene runs too: both bodies in both solvers.
     const std::string one = write_scene("one_box.json", R"([{"type": "plane", "point": [0, 0, 0], "normal": [0, 1, 0], "friction": 0.8}])");
     {  // the helper writes two instances; keep the first only
         std::ifstream in(one);
@@ -158,8 +158,21 @@ TEST_CASE("tradeoff: a one-body contact scene is compared with the contact refer
     }
     CHECK(rows > 0);
 
+    // Two instances: both bodies in both solvers (the reference with body-body contact), the error
+    // over all nodes of both. 5 frames of free fall: the two runs agree closely.
     const std::string two = write_scene("two_boxes.json", R"([{"type": "plane", "point": [0, 0, 0], "normal": [0, 1, 0]}])");
-    const auto t = run_tool("tradeoff " + two + " --frames 5 --reps 1 --modes 10 --quiet");
-    CHECK(t.status == 1);
-    CHECK_MESSAGE(t.out.find("instances: the scene has 2 bodies") != std::string::npos, t.out);
+    const std::string json2 = tmp_path("hm_contact_scenes/two_boxes_tradeoff.json");
+    const auto t = run_tool("tradeoff " + two + " --frames 5 --reps 1 --modes 10 --quiet --json " + json2);
+    REQUIRE_MESSAGE(t.status == 0, t.out);
+    std::ifstream f2(json2);
+    REQUIRE(f2.good());
+    const auto j2 = nlohmann::json::parse(f2);
+    int rows2 = 0;
+    for (const auto& row : j2["rows"]) {
+        if (!row.value("ok", false) || row.value("knob", std::string()) != "modes") continue;
+        REQUIRE(row["rms_mean"].is_number());
+        ++rows2;
+        CHECK(row["rms_mean"].get<double>() < 0.01);
+    }
+    CHECK(rows2 > 0);
 }

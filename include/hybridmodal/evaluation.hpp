@@ -16,9 +16,14 @@
 //    reduced run with the orient actions skipped too (`orient_skipped`).
 //
 // Contact: both runs get the scene's colliders (built with make_collider, mesh files
-// read; the reference tests its tet-boundary nodes, docs/CONTACT.md "Reference"). The
-// reference runs one body, so run_reduced and run_reference refuse a scene with more
-// than one instance (an error naming the key); a single instance is that body.
+// read; the reference tests its tet-boundary nodes, docs/CONTACT.md "Reference").
+// Several "instances": the reduced run creates one body per instance, the reference one
+// FEM system on the disjoint union of one mesh copy per instance with body-body contact
+// (CorotationalFem::ContactDesc::bodies). Node trajectories (ReducedRun::nodes,
+// ReferenceRun::nodes) then list every body's nodes, body after body in instance order, so
+// the comparison covers all bodies; the actions drive body 0 (docs/SCENE.md), and with
+// several instances the reference takes force actions and soft drags only (hard drags and
+// orient actions are an error there). Render vertices are recorded for body 0 only.
 #pragma once
 #include <functional>
 #include <map>

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <filesystem>
 #include <sstream>
+#include <type_traits>
 
 namespace hm::eval {
 namespace {
@@ -29,19 +30,6 @@ int nearest_node(const std::vector<Eigen::Vector3d>& X, const Eigen::Vector3d& p
     for (size_t i = 0; i < X.size(); ++i)
         if ((X[i] - p).norm() < (X[best] - p).norm()) best = static_cast<int>(i);
     return best;
-}
-
-// The co-rotational reference simulates one body: a scene with several instances cannot be
-// compared, so its runs are refused (rather than silently comparing body 0 alone). The
-// message names the scene and the key. Colliders are fine: both solvers get them.
-Status check_single_body(const SceneDesc& s, const char* who) {
-    const std::string file = s.path.empty() ? std::string("scene") : s.path;
-    if (s.instances.size() > 1)
-        return Status::error(std::string(who) + ": " + file + ": instances: the scene has " +
-                             std::to_string(s.instances.size()) +
-                             " bodies; the co-rotational reference simulates one body, so the comparison runs "
-                             "one (use `simulate` for several)");
-    return Status::ok();
 }
 
 // The scene's colliders, in order, built as `simulate` builds them (make_collider reads
@@ -176,7 +164,6 @@ double max_node_rotation(const Model& m, const Eigen::VectorXd& q, bool deformab
 
 Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const Knobs& k, const RunOptions& o) {
     if (!model) return Result<ReducedRun>::failure("run_reduced: no model");
-    if (auto st = check_single_body(c.scene, "run_reduced"); !st) return st;
     auto colliders = scene_colliders(c.scene, "run_reduced");
     if (!colliders) return colliders.status();
     const Model& m = *model;
@@ -185,8 +172,12 @@ Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const 
     if (!(k.dt_scale > 0)) return Result<ReducedRun>::failure("run_reduced: dt scale must be positive");
     const double dt = sim.dt * k.dt_scale;
     const int steps = std::max(1, static_cast<int>(std::lround(o.frames / k.dt_scale)));
-    const BodyDesc bd = body_desc(sim, scene_initial(scene), m);  // the scene's settings and placement
-    const Eigen::Isometry3d T0 = bd.transform;
+    // One body per instance (the scene's settings and placement); the actions drive body 0.
+    std::vector<BodyDesc> bds;
+    if (scene.instances.size() > 1)
+        for (const auto& in : scene.instances) bds.push_back(body_desc(sim, in, m));
+    else
+        bds.push_back(body_desc(sim, scene_initial(scene), m));
     const int n = static_cast<int>(m.rest_positions.size());
 
     ReducedRun best;
@@ -204,10 +195,15 @@ Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const 
         for (size_t i = 0; i < colliders->size(); ++i)
             if (auto id = world.add_collider((*colliders)[i]); !id)
                 return Status::error("run_reduced: colliders[" + std::to_string(i) + "]: " + id.message());
-        auto body = world.create_body(model, bd);
-        if (!body) return body.status();
+        std::vector<BodyId> bodies;
+        for (const auto& bd : bds) {
+            auto b = world.create_body(model, bd);
+            if (!b) return b.status();
+            bodies.push_back(*b);
+        }
+        const BodyId body0 = bodies[0];
         if (o.setup)
-            if (auto st = o.setup(world, *body, m); !st) return st;
+            if (auto st = o.setup(world, body0, m); !st) return st;
         struct Live {
             const ActionDesc* a;
             std::vector<int> nodes;
@@ -223,7 +219,7 @@ Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const 
                 const int best_node = nearest_node(m.rest_positions, act.near);
                 l.nodes.push_back(best_node);
                 const double ks = act.soft ? soft_drag_stiffness(act) : 0.0;
-                auto cid = world.add_position_constraint(*body, best_node, eval_keys(act.keys, 0.0), ks);
+                auto cid = world.add_position_constraint(body0, best_node, eval_keys(act.keys, 0.0), ks);
                 if (!cid) return cid.status();
                 l.c = *cid;
             } else {
@@ -232,7 +228,7 @@ Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const 
                 for (size_t r = 0; r < m.regions.size(); ++r)
                     if (m.regions[r].name == act.region) region = static_cast<int>(r);
                 if (region < 0) return Result<ReducedRun>::failure("orient action: no region '" + act.region + "'");
-                auto cid = world.add_region_orientation_constraint(*body, region, eval_keys(act.keys, 0.0));
+                auto cid = world.add_region_orientation_constraint(body0, region, eval_keys(act.keys, 0.0));
                 if (!cid) return cid.status();
                 l.c = *cid;
                 ++run.orient_actions;
@@ -241,8 +237,9 @@ Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const 
         }
         HostVertices hv;
         Eigen::VectorXd q, v;
-        std::vector<Eigen::Vector3d> x, xprev = m.rest_positions;
-        for (auto& p : xprev) p = T0 * p;
+        std::vector<Eigen::Vector3d> x, xb, xprev;
+        for (const auto& bd : bds)
+            for (const auto& p : m.rest_positions) xprev.push_back(bd.transform * p);
         double work_forces = 0;
         run.step_ms.reserve(steps);
         run.recon_ms.reserve(steps);
@@ -253,14 +250,14 @@ Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const 
                 if (l.a->type == ActionDesc::Type::Force) {
                     if (t0 >= l.a->start && t0 < l.a->end)
                         for (int nd : l.nodes) {
-                            if (auto st = world.add_node_force(*body, nd, l.a->force); !st) return st;
+                            if (auto st = world.add_node_force(body0, nd, l.a->force); !st) return st;
                             applied.emplace_back(nd, l.a->force);
                         }
                 } else if (auto st = world.set_constraint_target(l.c, eval_keys(l.a->keys, t1)); !st) {
                     return st;
                 }
             }
-            if (o.per_frame) o.per_frame(world, *body, s, t1);
+            if (o.per_frame) o.per_frame(world, body0, s, t1);
             const auto c0 = Clock::now();
             const Status st = world.step(dt);
             const double step_ms = ms_since(c0);
@@ -270,64 +267,83 @@ Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const 
                 break;
             }
             const auto c1 = Clock::now();
-            if (auto gs = world.get_state(*body, q, v); !gs) return gs;
-            ReconstructBatch batch;
-            batch.model = &m;
-            batch.target = ReconstructTarget::Render;
-            batch.path = k.path;
-            batch.normals = o.normals;
-            batch.bodies = 1;
-            batch.q = q.data();
-            auto fr = world.frame(*body);
-            Eigen::Isometry3d T = T0;
-            if (fr && fr->floating) {
-                T.linear() = fr->orientation.toRotationMatrix();
-                T.translation() = fr->position - T.linear() * m.frame_com;
+            // Every body's render shape is reconstructed (timed); body 0's is the one recorded.
+            bool finite_state = true;
+            std::vector<float> render0;
+            for (size_t b = 0; b < bodies.size(); ++b) {
+                if (auto gs = world.get_state(bodies[b], q, v); !gs) return gs;
+                finite_state = finite_state && q.allFinite() && v.allFinite();
+                ReconstructBatch batch;
+                batch.model = &m;
+                batch.target = ReconstructTarget::Render;
+                batch.path = k.path;
+                batch.normals = o.normals;
+                batch.bodies = 1;
+                batch.q = q.data();
+                auto fr = world.frame(bodies[b]);
+                Eigen::Isometry3d T = bds[b].transform;
+                if (fr && fr->floating) {
+                    T.linear() = fr->orientation.toRotationMatrix();
+                    T.translation() = fr->position - T.linear() * m.frame_com;
+                }
+                double Tm[12];
+                const Eigen::Matrix<double, 3, 4> M = T.matrix().topRows<3>();
+                for (int r = 0; r < 3; ++r)
+                    for (int cc = 0; cc < 4; ++cc) Tm[4 * r + cc] = M(r, cc);
+                batch.transforms = Tm;
+                const uint8_t warp = sim.warping ? 1 : 0;
+                batch.warping = &warp;
+                const Status rs = world.backend().reconstruct(batch, &hv);
+                if (!rs) return rs;
+                if (b == 0 && o.record_render && record) render0 = hv.positions;
+                if (o.measure_w && record) {
+                    run.max_w = std::max(run.max_w, max_node_rotation(m, q));
+                    run.max_w_deformable = std::max(run.max_w_deformable, max_node_rotation(m, q, true));
+                }
             }
-            double Tm[12];
-            const Eigen::Matrix<double, 3, 4> M = T.matrix().topRows<3>();
-            for (int r = 0; r < 3; ++r)
-                for (int cc = 0; cc < 4; ++cc) Tm[4 * r + cc] = M(r, cc);
-            batch.transforms = Tm;
-            const uint8_t warp = sim.warping ? 1 : 0;
-            batch.warping = &warp;
-            const Status rs = world.backend().reconstruct(batch, &hv);
-            const double recon_ms = ms_since(c1) - 0.0;
-            if (!rs) return rs;
+            const double recon_ms = ms_since(c1);
             run.step_ms.push_back(step_ms);
             run.recon_ms.push_back(recon_ms);
             if (!record) continue;
-            // ---- measurements (not timed) ----
-            if (!q.allFinite() || !v.allFinite()) {
+            // ---- measurements (not timed); x: every body's nodes, in instance order ----
+            if (!finite_state) {
                 run.finite = false;
                 run.failure = "step " + std::to_string(s) + ": non-finite reduced state";
                 break;
             }
-            if (auto np = world.node_positions(*body, x); !np) return np;
+            x.clear();
+            double mech = 0, potential = 0;
+            bool have_stats = true;
+            for (const BodyId b : bodies) {
+                if (auto np = world.node_positions(b, xb); !np) return np;
+                x.insert(x.end(), xb.begin(), xb.end());
+                run.max_abs_volume_change =
+                    std::max(run.max_abs_volume_change, std::abs(metrics::volume_change(m.rest_positions, xb, m.tets)));
+                auto stt = world.stats(b);
+                if (!stt) {
+                    have_stats = false;
+                    continue;
+                }
+                const double diag = m.bbox_diagonal > 0 ? m.bbox_diagonal : 1.0;
+                run.max_boundary_deviation = std::max(run.max_boundary_deviation, stt->boundary_deviation / diag);
+                run.max_rigid_distortion = std::max(run.max_rigid_distortion, stt->rigid_distortion);
+                run.max_constraint_residual = std::max(run.max_constraint_residual, stt->constraint_residual);
+                mech += stt->kinetic_energy + stt->elastic_energy;
+                potential += stt->potential_energy;
+                if (b == body0) run.free_dofs = stt->free_dofs;
+            }
             if (!finite_vec(x)) {
                 run.finite = false;
                 run.failure = "step " + std::to_string(s) + ": non-finite positions";
                 break;
             }
             for (const auto& [nd, f] : applied) work_forces += f.dot(x[nd] - xprev[nd]);
-            auto stt = world.stats(*body);
-            if (stt) {
-                const double diag = m.bbox_diagonal > 0 ? m.bbox_diagonal : 1.0;
-                run.max_boundary_deviation = std::max(run.max_boundary_deviation, stt->boundary_deviation / diag);
-                run.max_rigid_distortion = std::max(run.max_rigid_distortion, stt->rigid_distortion);
-                run.max_constraint_residual = std::max(run.max_constraint_residual, stt->constraint_residual);
-                run.mech_energy.push_back(stt->kinetic_energy + stt->elastic_energy);
-                run.input_work.push_back(-stt->potential_energy + work_forces);
-                run.free_dofs = stt->free_dofs;
-            }
-            run.max_abs_volume_change =
-                std::max(run.max_abs_volume_change, std::abs(metrics::volume_change(m.rest_positions, x, m.tets)));
-            if (o.measure_w) {
-                run.max_w = std::max(run.max_w, max_node_rotation(m, q));
-                run.max_w_deformable = std::max(run.max_w_deformable, max_node_rotation(m, q, true));
+            if (have_stats) {
+                run.mech_energy.push_back(mech);
+                run.input_work.push_back(-potential + work_forces);
             }
             if (o.record_nodes) run.nodes.push_back(x);
-            if (o.record_render) run.render.push_back(hv.positions);
+            if (o.record_render) run.render.push_back(std::move(render0));
             xprev = x;
         }
         run.steps = static_cast<int>(run.step_ms.size());
@@ -352,8 +368,128 @@ Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const 
     return best;
 }
 
+namespace {
+
+// Lumped-mass centre of the mesh's nodes.
+Eigen::Vector3d lumped_centre(const reference::CorotationalFem& ref, const std::vector<Eigen::Vector3d>& X, size_t first,
+                              size_t count) {
+    double mass = 0;
+    Eigen::Vector3d com = Eigen::Vector3d::Zero();
+    for (size_t i = first; i < first + count; ++i) mass += ref.lumped_mass()[i], com += ref.lumped_mass()[i] * X[i];
+    return com / mass;
+}
+
+// Several instances: one reference on the disjoint union of one copy of the mesh per instance
+// (CorotationalFem::ContactDesc::bodies; body-body contact, docs/CONTACT.md "Reference"), each
+// copy placed and moving as its instance says (the rest shape of each copy is the model's, so
+// the free body's placement is a rigid motion of it). The actions drive body 0, as in the
+// reduced run (docs/SCENE.md); hard drags and orient actions of body 0 are not supported here
+// (an error), forces and soft drags are. Anchors hold each copy's own anchored nodes at the
+// model's rest position, so anchored bodies of several instances are refused.
+Result<ReferenceRun> run_reference_bodies(const SceneCase& c, const SceneDesc& scene, const reference::CorotationalFem::Desc& d1,
+                                          const ReferenceOptions& o) {
+    const size_t nb = scene.instances.size();
+    const int n = static_cast<int>(c.mesh.nodes.size());
+    for (auto a : d1.anchored)
+        if (a)
+            return Status::error("run_reference: " + (scene.path.empty() ? std::string("scene") : scene.path) +
+                                 ": instances: several anchored bodies are not supported by the reference comparison");
+    for (const auto& act : scene.actions)
+        if (act.type == ActionDesc::Type::Orient || (act.type == ActionDesc::Type::Drag && !act.soft))
+            return Status::error("run_reference: " + (scene.path.empty() ? std::string("scene") : scene.path) +
+                                 ": actions: with several instances the reference comparison takes force actions and "
+                                 "soft drags only");
+    const reference::BodyUnion u = reference::make_body_union(std::vector<TetMesh>(nb, c.mesh));
+    reference::CorotationalFem::Desc d;
+    auto cat = [nb](const auto& v) {
+        std::remove_cvref_t<decltype(v)> out;
+        for (size_t b = 0; b < nb; ++b) out.insert(out.end(), v.begin(), v.end());
+        return out;
+    };
+    d = d1;
+    d.E = cat(d1.E);
+    d.nu = cat(d1.nu);
+    d.rho = cat(d1.rho);
+    d.rigid = cat(d1.rigid);
+    d.anchored = cat(d1.anchored);
+    d.contact.bodies = u.body;
+    const ContactSettings world_contact;  // run_reduced's world keeps the default contact settings
+    d.contact.body_friction = world_contact.body_friction;
+    d.contact.body_restitution = world_contact.body_restitution;
+    reference::CorotationalFem ref(u.mesh, d);
+    if (!ref.status()) return ref.status();
+    const int N = static_cast<int>(u.mesh.nodes.size());
+    const double dt = scene.simulation.dt * o.dt_scale;
+    const int steps = std::max(1, static_cast<int>(std::lround(o.frames / o.dt_scale)));
+    ReferenceRun out;
+    out.dt = dt;
+    Eigen::VectorXd x(3 * N), v(3 * N);
+    for (size_t b = 0; b < nb; ++b) {
+        const size_t off = static_cast<size_t>(u.node_offset[b]);
+        const Eigen::Vector3d com = lumped_centre(ref, u.mesh.nodes, off, static_cast<size_t>(n));
+        const auto& in = scene.instances[b];
+        const double angle = in.rotation.norm();
+        const Eigen::Matrix3d R =
+            angle > 0 ? Eigen::AngleAxisd(angle, in.rotation / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();
+        const Eigen::Vector3d p = in.position ? *in.position : com;
+        for (int i = 0; i < n; ++i) {
+            const Eigen::Vector3d xi = p + R * (u.mesh.nodes[off + i] - com);
+            x.segment<3>(3 * (off + i)) = xi;
+            v.segment<3>(3 * (off + i)) = in.velocity + in.angular_velocity.cross(xi - p);
+        }
+    }
+    ref.set_state(x, v);
+    std::vector<std::pair<const ActionDesc*, std::vector<int>>> forces;
+    std::vector<std::pair<const ActionDesc*, size_t>> soft;
+    for (const auto& act : scene.actions) {
+        if (act.type == ActionDesc::Type::Force) {
+            std::vector<int> nodes;
+            for (int i = 0; i < n; ++i)
+                if (act.box.contains(c.mesh.nodes[i])) nodes.push_back(i);
+            forces.emplace_back(&act, std::move(nodes));
+        } else {
+            auto id = ref.add_soft_constraint(nearest_node(c.mesh.nodes, act.near), eval_keys(act.keys, 0.0),
+                                              soft_drag_stiffness(act));
+            if (!id) return Status::error("run_reference: soft drag: " + id.message());
+            soft.emplace_back(&act, *id);
+        }
+    }
+    out.soft_drags = static_cast<int>(soft.size());
+    Eigen::VectorXd fg(3 * N);
+    for (int i = 0; i < N; ++i) fg.segment<3>(3 * i) = ref.lumped_mass()[i] * scene.simulation.gravity;
+    for (int s = 1; s <= steps; ++s) {
+        const double t0 = (s - 1) * dt, t1 = s * dt;
+        Eigen::VectorXd f = fg;
+        for (const auto& [a, nodes] : forces)
+            if (t0 >= a->start && t0 < a->end)
+                for (int i : nodes) f.segment<3>(3 * i) += a->force;
+        if (o.extra_force) o.extra_force(s, t0, f);
+        for (const auto& [a, id] : soft)
+            if (auto st = ref.set_soft_target(id, eval_keys(a->keys, t1)); !st) return st;
+        const auto c0 = Clock::now();
+        const Status st = ref.step(dt, f);
+        out.step_ms.push_back(ms_since(c0));
+        if (!st) {
+            out.finite = false;
+            out.failure = "step " + std::to_string(s) + ": " + st.message();
+            break;
+        }
+        if (o.post_step) o.post_step(ref, s, t1);
+        if (!ref.positions().allFinite()) {
+            out.finite = false;
+            out.failure = "step " + std::to_string(s) + ": non-finite positions";
+            break;
+        }
+        out.nodes.push_back(ref.node_positions());
+    }
+    out.steps = static_cast<int>(out.nodes.size());
+    out.median_step_ms = median(out.step_ms);
+    return out;
+}
+
+}  // namespace
+
 Result<ReferenceRun> run_reference(const SceneCase& c, const std::vector<int32_t>& tet_region, const ReferenceOptions& o) {
-    if (auto st = check_single_body(c.scene, "run_reference"); !st) return st;
     SceneDesc scene = c.scene;
     if (o.lumped) scene.lumped_mass = *o.lumped;
     auto desc = reference::CorotationalFem::from_scene(c.mesh, scene, tet_region);
@@ -363,6 +499,8 @@ Result<ReferenceRun> run_reference(const SceneCase& c, const std::vector<int32_t
     auto colliders = scene_colliders(scene, "run_reference");
     if (!colliders) return colliders.status();
     desc->contact.colliders = std::move(colliders.value());
+    const size_t nbodies = std::max<size_t>(1, scene.instances.size());
+    if (nbodies > 1) return run_reference_bodies(c, scene, *desc, o);
     reference::CorotationalFem ref(c.mesh, *desc);
     if (!ref.status()) return ref.status();
     const int n = static_cast<int>(c.mesh.nodes.size());
@@ -540,9 +678,14 @@ Result<Comparison> compare(const Model& m, const ReducedRun& a, const ReferenceR
         if (!te) return te.status();
         c.tip_max = te->max;
     }
+    const size_t n = m.rest_positions.size();  // several bodies: n nodes each, in instance order
     for (const auto& fr : B)
-        c.ref_max_abs_volume_change =
-            std::max(c.ref_max_abs_volume_change, std::abs(metrics::volume_change(m.rest_positions, fr, m.tets)));
+        for (size_t off = 0; n > 0 && off + n <= fr.size(); off += n) {
+            const std::vector<Eigen::Vector3d> body(fr.begin() + static_cast<std::ptrdiff_t>(off),
+                                                    fr.begin() + static_cast<std::ptrdiff_t>(off + n));
+            c.ref_max_abs_volume_change =
+                std::max(c.ref_max_abs_volume_change, std::abs(metrics::volume_change(m.rest_positions, body, m.tets)));
+        }
     if (!a.render.empty()) {
         const auto& emb = m.render.embedding;
         double sum = 0;
@@ -576,8 +719,6 @@ Evaluator::Evaluator(const SceneCase& c, int frames, int timing_reps) : c_(c), f
 }
 
 Status Evaluator::init() {
-    // Refused before any bake: the comparison needs one body (the reference simulates one).
-    if (auto st = check_single_body(c_.scene, "reference comparison"); !st) return st;
     auto m = bake_case(c_, Knobs{}, nullptr);
     if (!m) return m.status();
     base_ = *m;
