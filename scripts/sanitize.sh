@@ -1,9 +1,14 @@
 #!/bin/sh
 # Sanitizer + fuzzing pass: one clang build with ASan/UBSan (library also
 # instrumented for libFuzzer), runs the whole CPU test suite under the
-# sanitizers, then every fuzzer for a bounded time (seconds, default 30); with
-# HM_RUN_TSAN=1 then a second clang build with ThreadSanitizer of the library and the
-# threading tests (hm_tsan_tests: worker pool, parallel world stepping, batched modal pass).
+# sanitizers, then every fuzzer for a bounded time (seconds, default 30); then a
+# second clang build with ThreadSanitizer of the library and the threading tests
+# (tests/hm_tsan_tests: the worker pool; the world's parallel stepping with 1 and 2
+# threads and with an engine parallel_for, several bodies and one large body; the
+# batched modal pass and the batch reconstruction), run in full: any report fails.
+# HM_SKIP_TSAN=1 skips the ThreadSanitizer stage (on by default since 2026-12-21;
+# HM_RUN_TSAN is obsolete: =1 is the default, =0 reads as HM_SKIP_TSAN=1).
+# Cost on a 2-core VM: docs/CHECKS.md, "ThreadSanitizer".
 set -eu
 cd "$(dirname "$0")/.."
 SECS="${1:-30}"
@@ -27,14 +32,17 @@ for f in mesh scene model; do
     exit 1
   fi
 done
-# ThreadSanitizer (HM_RUN_TSAN=1; not yet on by default: docs/CHECKS.md): folder
-# $HM_TSAN_BUILD_DIR, default build-tsan (scripts/configure.sh tsan builds the library and
-# tests/hm_tsan_tests only). Any report fails the run.
-if [ "${HM_RUN_TSAN:-0}" = "1" ]; then
+# ThreadSanitizer (HM_SKIP_TSAN=1 skips it; docs/CHECKS.md): folder $HM_TSAN_BUILD_DIR,
+# default build-tsan (scripts/configure.sh tsan builds the library and tests/hm_tsan_tests
+# only). halt_on_error: the first report fails the run.
+if [ "${HM_SKIP_TSAN:-0}" != "1" ] && [ "${HM_RUN_TSAN:-1}" != "0" ]; then
   T="${HM_TSAN_BUILD_DIR:-build-tsan}"
   HM_BUILD_DIR="$T" ./scripts/configure.sh tsan
   cmake --build "$T" -j"$(nproc)" --target hm_tsan_tests
+  [ -x "$T/tests/hm_tsan_tests" ] || { echo "sanitize.sh: $T/tests/hm_tsan_tests was not built" >&2; exit 1; }
   TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" "$T/tests/hm_tsan_tests"
   echo "ThreadSanitizer: clean"
+else
+  echo "sanitize.sh: ThreadSanitizer stage skipped (HM_SKIP_TSAN=1 or HM_RUN_TSAN=0)"
 fi
 echo "sanitizers and fuzzers: clean"

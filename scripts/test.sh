@@ -1,7 +1,8 @@
 #!/bin/sh
 # Quick start, command 2: install dependencies, build everything, run every test
 # (unit/integration tests incl. Vulkan on lavapipe with validation layers, the
-# installed-package consumer check, bounded fuzzing, sanitizer build of the tests).
+# installed-package consumer check, bounded fuzzing, sanitizer build of the tests, a
+# ThreadSanitizer build of the threading tests: sanitize.sh, HM_SKIP_TSAN=1 skips that one).
 # Build folder: $HM_BUILD_DIR (default build/, shared with demo.sh: every option is named
 # in scripts/configure.sh, so the order the two run in does not matter).
 # HM_SKIP_DEPS=1 skips install-deps.sh; HM_CONFIGURE_ONLY=1 stops after configuring

@@ -11,6 +11,10 @@
 // at the end the tet-node positions and the render vertices (positions and normals,
 // through the CPU backend), per body and as one batch of the three boxes. Everything is compared byte for byte (memcmp), and a failure
 // names the first differing value: which quantity, body, step and index.
+//
+// A second scene is one large anchored bar alone, so that the splits inside one body run on
+// the threads: its basis pass (node chunks) and its 12,100-vertex render mesh (vertices and
+// triangles), compared the same way.
 #include <doctest/doctest.h>
 
 #include <Eigen/Geometry>
@@ -221,6 +225,61 @@ void two_chunks_backwards(int count, const std::function<void(int, int)>& fn) {
 
 constexpr int kSteps = 40;
 
+/// One anchored bar large enough that every split inside a single body runs on the threads:
+/// the step's basis pass (nodes x modes above the pass's threshold, so its node chunks are split
+/// over the workers) and the reconstruction of a render mesh of 110 x 110 = 12,100 vertices (from
+/// 12,000 on, the CPU backend splits one body's vertices and triangles over its threads).
+hm::ModelPtr big_model() {
+    static const hm::ModelPtr m = [] {
+        const auto mesh = hmtest::box_mesh(18, 7, 7, 1.0, 0.3, 0.3);
+        auto scene = hmtest::one_region_scene(1e5, 0.4, 1000, 40);
+        scene.anchors.push_back({{-0.01, -1, -1}, {0.01, 1, 1}});
+        hm::SurfaceMesh sheet;  // a sheet through the middle of the bar, embedded in its tets
+        constexpr int N = 110;
+        for (int i = 0; i < N; ++i)
+            for (int k = 0; k < N; ++k) sheet.vertices.emplace_back(0.005 + 0.99 * i / (N - 1), 0.15, 0.005 + 0.29 * k / (N - 1));
+        for (int i = 0; i + 1 < N; ++i)
+            for (int k = 0; k + 1 < N; ++k) {
+                const int a = i * N + k;
+                sheet.triangles.push_back({a, a + 1, a + N});
+                sheet.triangles.push_back({a + 1, a + N + 1, a + N});
+            }
+        return hmtest::share(hm::bake(mesh, &sheet, scene));
+    }();
+    return m;
+}
+
+/// The big bar under gravity, rendered before every other step (that step then reuses the
+/// render pass's projection; the others make their own pass): q, v and the render vertices.
+Trajectory run_big(const hm::WorldDesc& desc, int steps) {
+    Trajectory t;
+    hm::World world(desc);
+    auto body = world.create_body(big_model());
+    REQUIRE_MESSAGE(body.is_ok(), body.message());
+    hm::HostVertices hv;
+    for (int s = 0; s < steps; ++s) {
+        const std::string at = "step " + std::to_string(s + 1) + " ";
+        const bool render = s % 2 == 0;
+        if (render) {
+            const auto rs = world.render_vertices(*body, hv);
+            REQUIRE_MESSAGE(rs.is_ok(), rs.message());
+            t.records.push_back({at + "render positions", {}, hv.positions});
+            t.records.push_back({at + "render normals", {}, hv.normals});
+        }
+        REQUIRE(world.step(1.0 / 60).is_ok());
+        CHECK(world.stats(*body)->projection_reused == render);
+        Eigen::VectorXd q, v;
+        REQUIRE(world.get_state(*body, q, v).is_ok());
+        add_doubles(t, at + "q", q.data(), static_cast<std::size_t>(q.size()));
+        add_doubles(t, at + "v", v.data(), static_cast<std::size_t>(v.size()));
+    }
+    const auto rs = world.render_vertices(*body, hv);
+    REQUIRE_MESSAGE(rs.is_ok(), rs.message());
+    t.records.push_back({"end render positions", {}, hv.positions});
+    t.records.push_back({"end render normals", {}, hv.normals});
+    return t;
+}
+
 }  // namespace
 
 TEST_CASE("determinism: a scene stepped twice from scratch, with 1 or 2 world threads or an engine's parallel_for, "
@@ -258,4 +317,31 @@ TEST_CASE("determinism: a scene stepped twice from scratch, with 1 or 2 world th
         const std::string d = compare(ref, run_scene(eng, kSteps));
         CHECK_MESSAGE(d.empty(), "2 threads vs an engine parallel_for (inline, two uneven chunks, second first): " << d);
     }
+}
+
+TEST_CASE("determinism: one large body, its basis pass and its render mesh split over the threads, is bit-identical "
+          "with 1 or 2 world threads or an engine's parallel_for") {
+    const hm::Model& m = *big_model();
+    // both splits inside one body really happen (modal_pass.cpp, cpu_backend.cpp thresholds)
+    REQUIRE(static_cast<double>(m.regions[0].local_nodes()) * m.regions[0].basis_stride * 9 >= 2e5);
+    REQUIRE(m.render.embedding.size() >= 12000);
+    constexpr int steps = 6;
+    hm::WorldDesc two;
+    two.threads = 2;
+    const Trajectory ref = run_big(two, steps);
+    {
+        hm::WorldDesc one;
+        one.threads = 1;
+        const std::string d = compare(ref, run_big(one, steps));
+        CHECK_MESSAGE(d.empty(), "large body, 2 threads vs 1 thread: " << d);
+    }
+    {
+        hm::WorldDesc eng;
+        eng.parallel_for = reversed_tasks;
+        const std::string d = compare(ref, run_big(eng, steps));
+        CHECK_MESSAGE(d.empty(), "large body, 2 threads vs an engine parallel_for (reversed, 3 threads): " << d);
+    }
+    // and it moved: the bar bends under gravity
+    const auto& last_q = ref.records[ref.records.size() - 4].d;
+    CHECK(Eigen::Map<const Eigen::VectorXd>(last_q.data(), static_cast<Eigen::Index>(last_q.size())).norm() > 1e-4);
 }
