@@ -18,13 +18,15 @@
 
 int main(int argc, char** argv) {
     int steps = 600;
+    bool correction_pass = true;  // ContactSettings::correction_pass (warped bodies)
     std::vector<std::string> scenes;
     for (int i = 1; i < argc; ++i) {
         if (std::strcmp(argv[i], "--steps") == 0 && i + 1 < argc) steps = std::max(2, std::atoi(argv[++i]));
+        else if (std::strcmp(argv[i], "--no-correction-pass") == 0) correction_pass = false;
         else scenes.push_back(argv[i]);
     }
     if (scenes.empty()) {
-        std::fprintf(stderr, "usage: bench_contact SCENE.json... [--steps N]\n");
+        std::fprintf(stderr, "usage: bench_contact SCENE.json... [--steps N] [--no-correction-pass]\n");
         return 2;
     }
     std::printf("| scene | samples | reduced coordinates | contact off [us] | contact on, awake [us] | ratio | active contacts | "
@@ -66,6 +68,7 @@ int main(int argc, char** argv) {
             hm::WorldDesc wd;
             wd.threads = 1;
             wd.contact.sleep = on == 2;
+            wd.contact.correction_pass = correction_pass;
             hm::World world(wd);
             auto plane = hm::Collider::plane(Eigen::Vector3d(0, lowest, 0), Eigen::Vector3d::UnitY());
             if (!plane || !world.add_collider(*plane)) return 1;

@@ -70,6 +70,10 @@ struct ContactSettings {
     double margin = 1e-3;
     /// Penetration left alone [fraction of the body's bbox diagonal] (no push-out below it: no jitter).
     double slop = 1e-4;
+    /// A second contact pass in steps where a warped body touches something: the contact rows
+    /// relinearised where the first pass put the bodies (docs/CONTACT.md "Solve"; about twice
+    /// the contact cost of those steps). false: one pass, the rows linearised at the planned step.
+    bool correction_pass = true;
     double body_friction = 0.5;     ///< friction between two hybridmodal bodies
     double body_restitution = 0.0;  ///< restitution between two hybridmodal bodies
     /// Sleeping (docs/CONTACT.md, "Sleeping"): a body that has rested for `sleep_time` stops being

@@ -77,6 +77,13 @@ struct Body {
     /// Last step's contact impulses per (other side, sample): collider or body address, sample
     /// index -> world impulse per unit step [N] (warm start of the next step's solve).
     std::map<std::pair<const void*, int>, Eigen::Vector3d> contact_warm;
+    /// This step's restitution targets (normal separation speed [m/s]) per (other side, sample),
+    /// set by the first contact pass, kept by its correction pass.
+    std::map<std::pair<const void*, int>, double> contact_bounce;
+    /// The first contact pass's count and deepest penetration of engine contacts (a correction
+    /// pass does not see them again, and keeps them in last_contacts / last_penetration).
+    int external_contacts = 0;
+    double external_penetration = 0;
     int last_contacts = 0;
     double last_penetration = 0;
     std::vector<double> q_limit;          ///< per region: largest |q_r| check_coordinates accepts

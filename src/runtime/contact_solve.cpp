@@ -15,6 +15,7 @@
 #include "hybridmodal/cpu_backend.hpp"
 
 #include <Eigen/Dense>
+#include <Eigen/QR>
 #include <algorithm>
 #include <cmath>
 #include <map>
@@ -38,6 +39,7 @@ struct Contact {
     std::pair<const void*, int> key{nullptr, -1};  ///< (other side, sample) for the warm start
     Eigen::Matrix3d W = Eigen::Matrix3d::Zero();
     Eigen::Vector3d lambda = Eigen::Vector3d::Zero();
+    Eigen::Vector3d applied = Eigen::Vector3d::Zero();  ///< part of lambda already in the planned velocities
 };
 
 Eigen::Matrix3d frame_of(const Eigen::Vector3d& n) {
@@ -133,19 +135,158 @@ BodyPoints body_points(Body& b, const StepWork& w) {
     return P;
 }
 
+
+// Exact solve on the active set the sweeps found: an active-set (Newton) step on the contact
+// LCP. Projected Gauss-Seidel converges slowly on a soft body with many contacts, and a sweep
+// stopped early leaves impulses that push a little harder than their targets: on a free soft
+// box relaxing on the ground that did positive work, about 2e-6 J per step on 18 J (with the
+// sweeps run to 1e-9 of the slop instead, 2e-12 J: docs/CONTACT.md "Solve"). Here: contacts the
+// sweeps left pressing and strictly inside the friction cone stick (v_n = target, v_t = 0),
+// pressing ones on the cone slide (v_n = target, lambda_t = mu lambda_n d, d against the
+// sliding velocity), the others are free; one dense solve for those impulses, then the
+// classification is checked (lambda_n >= 0, inside the cone, free contacts at or above their
+// target, sliding against their velocity) and updated, up to kPolishPasses times. Accepted
+// only when consistent, else the sweeps' impulses stand. Cost: the Delassus blocks of every
+// pair of contacts that share a body, so only up to kPolishContacts contacts.
+constexpr int kPolishContacts = 24;
+constexpr int kPolishPasses = 8;
+
+bool polish(std::vector<Contact>& contacts, const std::vector<Eigen::MatrixXd>& G, const std::vector<Eigen::MatrixXd>& Z,
+            std::vector<Eigen::VectorXd>& du) {
+    const int n = static_cast<int>(contacts.size());
+    if (n == 0 || n > kPolishContacts) return false;
+    const int nb = static_cast<int>(G.size());
+    std::vector<Eigen::MatrixXd> Wb(nb);  // per body: its rows times its responses
+    for (int i = 0; i < nb; ++i)
+        if (G[i].rows() > 0) Wb[i] = G[i] * Z[i];
+    auto block = [&](const Contact& c, const Contact& d) {
+        Eigen::Matrix3d w = Eigen::Matrix3d::Zero();
+        if (c.a == d.a) w += Wb[c.a].block<3, 3>(c.ca, d.ca);
+        if (d.b >= 0 && c.a == d.b) w -= Wb[c.a].block<3, 3>(c.ca, d.cb);
+        if (c.b >= 0 && c.b == d.a) w -= Wb[c.b].block<3, 3>(c.cb, d.ca);
+        if (c.b >= 0 && d.b >= 0 && c.b == d.b) w += Wb[c.b].block<3, 3>(c.cb, d.cb);
+        return w;
+    };
+    Eigen::MatrixXd W(3 * n, 3 * n);
+    for (int c = 0; c < n; ++c)
+        for (int d = 0; d < n; ++d) W.block<3, 3>(3 * c, 3 * d) = block(contacts[c], contacts[d]);
+    // v0: the velocities without any impulse (a correction pass's planned ones hold `applied`).
+    Eigen::VectorXd v0(3 * n), lam(3 * n), applied(3 * n);
+    for (int c = 0; c < n; ++c)
+        v0.segment<3>(3 * c) = contacts[c].v0, lam.segment<3>(3 * c) = contacts[c].lambda, applied.segment<3>(3 * c) = contacts[c].applied;
+    if (!applied.isZero()) v0 -= W * applied;
+    enum State { Free, Stick, Slide };
+    std::vector<State> st(n, Free);
+    std::vector<Eigen::Vector2d> dir(n, Eigen::Vector2d::Zero());
+    for (int c = 0; c < n; ++c) {
+        const Contact& k = contacts[c];
+        if (!(k.W(0, 0) > 0) || !(k.lambda[0] > 0)) continue;
+        const double tn = k.lambda.tail<2>().norm();
+        if (k.mu > 0 && tn < k.mu * k.lambda[0] * (1 - 1e-9)) {
+            st[c] = Stick;
+        } else {
+            st[c] = Slide;
+            dir[c] = tn > 0 ? Eigen::Vector2d(k.lambda.tail<2>() / tn) : Eigen::Vector2d::Zero();
+        }
+    }
+    for (int pass = 0; pass < kPolishPasses; ++pass) {
+        // Unknowns: 3 per sticking contact, 1 per sliding one; lambda_c = E_c x_c.
+        std::vector<int> at(n, -1);
+        int m = 0;
+        for (int c = 0; c < n; ++c)
+            if (st[c] != Free) at[c] = m, m += st[c] == Stick ? 3 : 1;
+        Eigen::VectorXd x = Eigen::VectorXd::Zero(m);
+        if (m > 0) {
+            Eigen::MatrixXd A = Eigen::MatrixXd::Zero(m, m);
+            Eigen::VectorXd r(m);
+            auto E = [&](int d) {
+                Eigen::MatrixXd e = Eigen::MatrixXd::Zero(3, st[d] == Stick ? 3 : 1);
+                if (st[d] == Stick) e.setIdentity();
+                else e(0, 0) = 1, e.block<2, 1>(1, 0) = contacts[d].mu * dir[d];
+                return e;
+            };
+            std::vector<Eigen::MatrixXd> Es(n);
+            for (int d = 0; d < n; ++d)
+                if (st[d] != Free) Es[d] = E(d);
+            for (int c = 0; c < n; ++c) {
+                if (st[c] == Free) continue;
+                const int rc = st[c] == Stick ? 3 : 1;
+                const Eigen::Vector3d want(contacts[c].target, 0, 0);
+                r.segment(at[c], rc) = (want - v0.segment<3>(3 * c)).head(rc);
+                for (int d = 0; d < n; ++d)
+                    if (st[d] != Free)
+                        A.block(at[c], at[d], rc, Es[d].cols()) = (W.block<3, 3>(3 * c, 3 * d) * Es[d]).topRows(rc);
+            }
+            // More rows than the bodies' DOFs (a rigid part on four corners) make A singular and
+            // the impulses not unique: of the solutions, the one nearest the sweeps' impulses.
+            Eigen::VectorXd x0(m);
+            for (int c = 0; c < n; ++c) {
+                if (st[c] == Stick) x0.segment<3>(at[c]) = contacts[c].lambda;
+                else if (st[c] == Slide) x0[at[c]] = contacts[c].lambda[0];
+            }
+            const Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod(A);
+            x = x0 + cod.solve(r - A * x0);
+            if (!x.allFinite()) return false;
+            // Inconsistent rows (no exact solution on this set): keep the sweeps'.
+            for (int c = 0; c < n; ++c)
+                if (st[c] != Free && std::abs((A.row(at[c]) * x)(0) - r[at[c]]) > contacts[c].tol) return false;
+            for (int c = 0; c < n; ++c) {
+                if (st[c] == Free) lam.segment<3>(3 * c).setZero();
+                else lam.segment<3>(3 * c) = Es[c] * x.segment(at[c], Es[c].cols());
+            }
+        } else {
+            lam.setZero();
+        }
+        const Eigen::VectorXd v = v0 + W * lam;
+        bool changed = false;
+        for (int c = 0; c < n; ++c) {
+            const Contact& k = contacts[c];
+            const Eigen::Vector3d l = lam.segment<3>(3 * c), vc = v.segment<3>(3 * c);
+            if (st[c] == Free) {
+                if (k.W(0, 0) > 0 && vc[0] < k.target - k.tol) st[c] = k.mu > 0 ? Stick : Slide, changed = true;
+            } else if (l[0] < 0) {
+                st[c] = Free, changed = true;
+            } else if (st[c] == Stick) {
+                const double tn = l.tail<2>().norm();
+                if (tn > k.mu * l[0]) st[c] = Slide, dir[c] = l.tail<2>() / tn, changed = true;
+            } else if (k.mu > 0) {
+                // Sliding: friction must oppose the sliding velocity; a contact that stopped sticks.
+                const Eigen::Vector2d vt = vc.tail<2>();
+                if (vt.norm() <= k.tol) {
+                    st[c] = Stick, changed = true;
+                } else {
+                    const Eigen::Vector2d want = -vt.normalized();
+                    if ((want - dir[c]).norm() > 1e-9) dir[c] = want, changed = true;
+                }
+            }
+        }
+        if (!changed) {
+            for (int c = 0; c < n; ++c) contacts[c].lambda = lam.segment<3>(3 * c);
+            for (auto& d : du)
+                if (d.size()) d.setZero();
+            for (const auto& c : contacts) {
+                du[c.a] += Z[c.a].middleCols(c.ca, 3) * (c.lambda - c.applied);
+                if (c.b >= 0) du[c.b] -= Z[c.b].middleCols(c.cb, 3) * (c.lambda - c.applied);
+            }
+            return true;
+        }
+    }
+    return false;
+}
 }  // namespace
 
 void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& works,
                     const std::vector<const Collider*>& colliders, const ContactSettings& s,
-                    const Eigen::Vector3d& gravity, const std::function<bool(int)>& wake) {
+                    const Eigen::Vector3d& gravity, const std::function<bool(int)>& wake, bool correction) {
     const int nb = static_cast<int>(bodies.size());
     std::vector<Contact> contacts;
     std::vector<BodyPoints> pts(nb);
     const bool need_points = !colliders.empty() || (s.body_body && nb > 1);
     auto start_body = [&](int i) {
         Body& b = *bodies[i];
-        b.last_contacts = 0;
-        b.last_penetration = 0;
+        if (!correction) b.contact_bounce.clear(), b.external_contacts = 0, b.external_penetration = 0;
+        b.last_contacts = b.external_contacts;
+        b.last_penetration = b.external_penetration;
         if (need_points) {
             pts[i] = body_points(b, works[i]);
             b.contact_box = pts[i].box;
@@ -337,7 +478,14 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
         // 1e-3 of the slop (1e-7 of the diagonal with the default slop).
         c.tol = std::max(1e-3 * s.slop, 1e-9) * diag / h;
         const double threshold = std::max(2 * gmag * h, 1e-4);
-        if (c.e > 0 && c.v0[0] < -threshold && c.phi1 < 0) c.target = std::max(c.target, -c.e * c.v0[0]);
+        if (correction) {
+            const auto& bounce = bodies[c.a]->contact_bounce;
+            const auto it = c.key.first ? bounce.find(c.key) : bounce.end();
+            if (it != bounce.end()) c.target = std::max(c.target, it->second);
+        } else if (c.e > 0 && c.v0[0] < -threshold && c.phi1 < 0) {
+            c.target = std::max(c.target, -c.e * c.v0[0]);
+            if (c.key.first) bodies[c.a]->contact_bounce[c.key] = -c.e * c.v0[0];
+        }
     }
     // Projected Gauss-Seidel on the impulses.
     std::vector<Eigen::VectorXd> du(nb);
@@ -354,7 +502,10 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
     };
     // Warm start: last step's impulses of the same (other side, sample) pairs, as world forces
     // (so that a changed step size or contact frame carries over), projected onto this step's
-    // cone. Only an initial guess: the sweeps below converge to the same impulses.
+    // cone. Only an initial guess: the sweeps below converge to the same impulses. In a
+    // correction pass the first pass's impulses of this step are already in the planned
+    // velocities: they start the sweeps as they are (not applied again), and may only shrink
+    // to zero, not below.
     for (auto& c : contacts) {
         if (!c.key.first || !(c.W(0, 0) > 0)) continue;
         const auto& warm = bodies[c.a]->contact_warm;
@@ -365,7 +516,8 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
         const double tn = l.tail<2>().norm(), limit = c.mu * l[0];
         if (tn > limit) l.tail<2>() *= tn > 0 ? limit / tn : 0.0;
         c.lambda = l;
-        apply(c, l);
+        if (correction) c.applied = l;
+        else apply(c, l);
     }
     for (int it = 0; it < std::max(1, s.iterations); ++it) {
         double change = 0;
@@ -397,6 +549,7 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
         // velocities then meet their targets to that tolerance).
         if (!(change > 1)) break;
     }
+    polish(contacts, G, Z, du);  // exact on the sweeps' active set where it is consistent
     for (int i = 0; i < nb; ++i) {
         if (!rows[i].empty()) apply_velocity_change(*bodies[i], works[i], du[i]);
         if (!bodies[i]->asleep) bodies[i]->contact_warm.clear();
@@ -409,6 +562,10 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
         Body& b = *bodies[c.a];
         if (c.lambda[0] > 0 || phi < 0) b.last_contacts++;
         b.last_penetration = std::max(b.last_penetration, -phi);
+        if (!c.key.first && c.b < 0) {  // an engine contact (the only kind without a key)
+            if (c.lambda[0] > 0 || phi < 0) b.external_contacts++;
+            b.external_penetration = std::max(b.external_penetration, -phi);
+        }
         if (c.b >= 0 && (c.lambda[0] > 0 || phi < 0)) bodies[c.b]->last_contacts++;
     }
 }

@@ -18,9 +18,13 @@ namespace hm::rt {
 /// Sleeping bodies (Body::asleep; not planned) are left out, unless an awake body comes within
 /// reach of them: then `wake(i)` is called, which must wake and plan body i (false: it failed,
 /// and the body is left out).
+/// `correction`: a second pass of the same step, after a first one changed u1 / q1. The rows
+/// are relinearised where the first pass put the bodies; its impulses (the bodies' contact_warm)
+/// are already in u1, so they start the sweeps without being applied again. Engine contacts
+/// were consumed by the first pass.
 void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& works,
                     const std::vector<const Collider*>& colliders, const ContactSettings& settings,
-                    const Eigen::Vector3d& gravity, const std::function<bool(int)>& wake);
+                    const Eigen::Vector3d& gravity, const std::function<bool(int)>& wake, bool correction = false);
 
 /// Checks the settings; `where` starts the message.
 Status validate_contact_settings(const ContactSettings& settings, const std::string& where);

@@ -473,13 +473,22 @@ Status World::step(double dt) {
         if (c.c) colliders.push_back(&*c.c);
     bool all_planned = true;
     for (const auto& r : results) all_planned = all_planned && r.is_ok();
-    if (cs.enabled && all_planned && (!colliders.empty() || any_external || (cs.body_body && n > 1)))
-        rt::solve_contacts(list, works, colliders, cs, g, [&](int i) {
+    if (cs.enabled && all_planned && (!colliders.empty() || any_external || (cs.body_body && n > 1))) {
+        auto wake_one = [&](int i) {
             rt::wake(*list[i]);
             plan(i);
             if (!results[i]) list[i]->asleep = true;  // left out; the step reports the error
             return results[i].is_ok();
-        });
+        };
+        rt::solve_contacts(list, works, colliders, cs, g, wake_one);
+        // With warping a point's position is nonlinear in q: the rows linearised at the planned
+        // step miss by the square of the contact's correction (a resting warped body crept and
+        // gained energy by it, docs/CONTACT.md "Solve"). One pass more, relinearised.
+        bool nonlinear = false;
+        for (int i = 0; i < n; ++i)
+            nonlinear = nonlinear || (!list[i]->asleep && works[i].contact && list[i]->desc.warping);
+        if (nonlinear && cs.correction_pass) rt::solve_contacts(list, works, colliders, cs, g, wake_one, true);
+    }
     for (auto* b : list) b->external.clear();
     // 3. Commit.
     for_all([&](int b0, int b1) {
