@@ -10,8 +10,9 @@
 //
 // Contact rows (group "contact"): the same box, free, on a ground plane (the reference
 // has the same colliders, docs/CONTACT.md "Reference"): resting, sliding down a 30 degree
-// incline, high-speed impacts, and a heavy rigid top layer on soft flesh resting on the
-// ground. Stacking (two bodies) is not covered: the reference simulates one body.
+// incline, high-speed impacts, a heavy rigid top layer on soft flesh resting on the
+// ground, and two bodies (two instances; the reference runs them as one system with
+// body-body contact): a stack of two boxes at rest, and a box dropped onto a resting one.
 #include <algorithm>
 #include <chrono>
 #include <optional>
@@ -60,7 +61,8 @@ struct Case {
     int cap = -2;
     bool face_drive = false;   ///< with twist: drive the tip face nodes by hard position constraints (no rigid block)
     double alpha = 0;          ///< Rayleigh mass damping (both solvers)
-    /// Contact rows: "" (none), "rest", "incline", "impact", "heavy-rigid" (run_contact_case).
+    /// Contact rows: "" (none), "rest", "incline", "impact", "heavy-rigid", "stack" (two instances,
+    /// the upper one 1 mm above the lower, or falling onto it at `speed` from 0.1 m) (run_contact_case).
     std::string contact;
     double mu = 0.5;           ///< contact: friction of the ground
     double speed = 0;          ///< contact "impact": downward speed at the start [m/s]
@@ -387,8 +389,9 @@ Outcome run_contact_case(const Case& k) {
     // (turned with the incline); the impact starts 1 m up with the given speed. The centre of
     // mass is placed once the model is baked (the heavy layer moves it up).
     const double gap = k.contact == "impact" ? 1.0 : 1e-3;
+    const bool stack = k.contact == "stack";
     s.initial.rotation = Eigen::Vector3d(0, 0, theta);
-    s.initial.velocity = Eigen::Vector3d(0, -k.speed, 0);
+    s.initial.velocity = Eigen::Vector3d(0, stack ? 0.0 : -k.speed, 0);
     const Eigen::Matrix3d R0 = Eigen::AngleAxisd(theta, Eigen::Vector3d::UnitZ()).toRotationMatrix();
     const Eigen::Vector3d bottom_rest(0.5 * L, 0, 0.5 * W), bottom_world = Eigen::Vector3d(0, 0, 0.5 * W) + gap * ground.normal;
     SceneCase sc = SceneCase::from_memory(s, mesh, k.group + ":" + k.label);
@@ -399,6 +402,15 @@ Outcome run_contact_case(const Case& k) {
     }
     const Model& m = **model;
     sc.scene.initial.position = bottom_world + R0 * (m.frame_com - bottom_rest);
+    const double stack_gap = k.speed > 0 ? 0.1 : 1e-3;  // the upper box's start above the lower one
+    if (stack) {  // two instances: the lower as above, the upper on top of it (falling at `speed`)
+        InitialState up = sc.scene.initial;
+        *up.position += Eigen::Vector3d(0, W + stack_gap, 0);
+        up.velocity = Eigen::Vector3d(0, -k.speed, 0);
+        sc.scene.instances = {sc.scene.initial, up};
+    }
+    const size_t nbodies = stack ? 2 : 1;
+    const int nb_nodes = static_cast<int>(m.rest_positions.size());  // per body
     const int tip = tip_node(m);
     o.total_modes = m.total_modes;
     o.free_dofs = m.free_dofs();
@@ -429,15 +441,18 @@ Outcome run_contact_case(const Case& k) {
     auto run = timed_run(sc, *model, ro, k, o);
     if (!run) return o;
     // Energy: W_in(t) = sum_i m_i g.(x_i(t) - x_i(0)) from the node trajectory and the lumped masses.
-    std::vector<double> mass(m.rest_positions.size(), 0.0);
+    // Several bodies: their nodes one body after the other (run_reduced, run_reference).
+    std::vector<double> mass(nbodies * nb_nodes, 0.0);
     for (size_t i = 0; i < mass.size(); ++i)
-        for (const auto& [reg, l] : m.node_copies[i]) mass[i] += m.regions[reg].node_mass[l];
-    const Eigen::Vector3d start = *sc.scene.initial.position;
-    std::vector<Eigen::Vector3d> x_start(m.rest_positions.size());
-    for (size_t i = 0; i < x_start.size(); ++i) x_start[i] = start + R0 * (m.rest_positions[i] - m.frame_com);
+        for (const auto& [reg, l] : m.node_copies[i % nb_nodes]) mass[i] += m.regions[reg].node_mass[l];
+    std::vector<Eigen::Vector3d> x_start(nbodies * nb_nodes);
+    for (size_t b = 0; b < nbodies; ++b) {
+        const Eigen::Vector3d start = stack ? *sc.scene.instances[b].position : *sc.scene.initial.position;
+        for (int i = 0; i < nb_nodes; ++i) x_start[b * nb_nodes + i] = start + R0 * (m.rest_positions[i] - m.frame_com);
+    }
     const auto& E = run->mech_energy;
     if (!E.empty() && E.size() == run->nodes.size()) {
-        const double e0 = 0.5 * m.frame_mass * k.speed * k.speed;
+        const double e0 = 0.5 * m.frame_mass * k.speed * k.speed;  // stack: the upper body's
         double gain = -1e300, wmax = 0;
         bool finite_e = true;
         for (size_t st = 0; st < E.size(); ++st) {
@@ -452,6 +467,30 @@ Outcome run_contact_case(const Case& k) {
         o.bounded = o.finite && finite_e && o.energy_ratio <= kEnergySlack - 1;
     }
     for (const auto& fr : run->nodes) o.tip_disp = std::max(o.tip_disp, (fr[tip] - x_start[tip]).norm() / L);
+    // Stack: the upper box's bottom face (rest y 0, second body) and the lower's top face (rest y W).
+    std::vector<int> upper_bottom, lower_top;
+    if (stack)
+        for (int i = 0; i < nb_nodes; ++i) {
+            if (m.rest_positions[i].y() < 1e-9) upper_bottom.push_back(nb_nodes + i);
+            if (m.rest_positions[i].y() > W - 1e-9) lower_top.push_back(i);
+        }
+    // Deepest upper-bottom node below the lower box's top face (its nodes' mean height) / diag,
+    // over the frames [first, end) of the trajectory.
+    auto overlap = [&](const metrics::Trajectory& tr, size_t first) {
+        double d = 0;
+        for (size_t f = first; f < tr.size(); ++f) {
+            const auto& fr = tr[f];
+            if (fr.size() < static_cast<size_t>(2 * nb_nodes)) break;
+            const double top = node_centre(fr, &lower_top).y();
+            for (int i : upper_bottom) d = std::max(d, top - fr[i].y());
+        }
+        return d / m.bbox_diagonal;
+    };
+    auto g5 = [](double v) {
+        std::ostringstream os;
+        os << std::setprecision(5) << v;
+        return os.str();
+    };
     std::ostringstream note;
     note << "max depth / diag: reduced " << g3(deepest(run->nodes));
     if (o.finite) {
@@ -472,6 +511,17 @@ Outcome run_contact_case(const Case& k) {
                 const double exact = 9.81 * std::max(0.0, std::sin(theta) - k.mu * std::cos(theta));
                 note << "; slide acceleration [m/s^2]: reduced " << g3(slide_acceleration(run->nodes)) << ", reference "
                      << g3(slide_acceleration(ref->nodes)) << ", Coulomb " << g3(exact);
+            }
+            if (stack && !run->nodes.empty() && !ref->nodes.empty()) {
+                // 1-D columns under gravity: the lower box shortens by (m_u g / A + m_l g / (2 A)) W / E.
+                const double column = W - 1.5 * k.rho * 9.81 * W * W / k.E;
+                note << "; upper box bottom y [m] at the end (mean of its nodes): reduced "
+                     << g5(node_centre(run->nodes.back(), &upper_bottom).y()) << ", reference "
+                     << g5(node_centre(ref->nodes.back(), &upper_bottom).y()) << " (1-D column " << g5(column) << ", rigid "
+                     << g3(W) << "); deepest upper-bottom node below the lower's top / diag, whole run: reduced "
+                     << g3(overlap(run->nodes, 0)) << ", reference " << g3(overlap(ref->nodes, 0)) << ", last frame: reduced "
+                     << g3(overlap(run->nodes, run->nodes.size() - 1)) << ", reference "
+                     << g3(overlap(ref->nodes, ref->nodes.size() - 1)) << "; reference " << g3(ref->median_step_ms) << " ms/step";
             }
             if (k.contact == "heavy-rigid" && !run->nodes.empty() && !ref->nodes.empty())
                 note << "; rigid layer top y [m] at the end: reduced " << g3(node_centre(run->nodes.back(), &rigid_nodes).y())
@@ -561,7 +611,7 @@ std::vector<Case> cases(int frames) {
         c.conflict = true;
         c.reference = false;
     });
-    // Contact (both solvers with the ground plane; no stacking: the reference runs one body).
+    // Contact (both solvers with the ground plane).
     add("contact", "resting on a plane (1 mm drop, mu 0.5)", [](Case& c) {
         c.contact = "rest";
         c.alpha = 2.0;
@@ -581,6 +631,16 @@ std::vector<Case> cases(int frames) {
     add("contact", "heavy rigid top layer (10x rho) on soft flesh (E 1e5), resting", [](Case& c) {
         c.contact = "heavy-rigid";
         c.E = 1e5;
+        c.alpha = 2.0;
+    });
+    // Two bodies (two instances; the reference: one system with body-body contact).
+    add("contact", "stack: two boxes (E 1e6) on a plane, resting", [](Case& c) {
+        c.contact = "stack";
+        c.alpha = 2.0;
+    });
+    add("contact", "box dropped at 3 m/s onto a resting box", [](Case& c) {
+        c.contact = "stack";
+        c.speed = 3.0;
         c.alpha = 2.0;
     });
     return v;
