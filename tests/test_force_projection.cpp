@@ -148,3 +148,59 @@ TEST_CASE("consistent force projection: a soft bar under its own weight gains no
         CHECK(r.worst_excess > 0.1 * r.w_max);  // the paper's form gains energy here
     }
 }
+
+// Point loads modal warping cannot carry (world.cpp check_point_loads): refused with a reason,
+// the state and the step's other forces untouched; the same load with warping off, and a large
+// load warping does carry, are accepted.
+TEST_CASE("a point force far past what modal warping carries is refused; the step's other forces stay") {
+    const auto mesh = hmtest::box_mesh(8, 2, 2, 1.0, 0.1, 0.1);
+    auto scene = hmtest::one_region_scene(1e5, 0.4, 1000, 20);
+    scene.anchors.push_back({{-0.01, -1, -1}, {0.01, 1, 1}});
+    const auto model = hmtest::share(hm::bake(mesh, nullptr, scene));
+    int tip = 0;
+    for (int i = 0; i < static_cast<int>(mesh.nodes.size()); ++i)
+        if (mesh.nodes[i].x() > mesh.nodes[tip].x()) tip = i;
+    // The linear static rotation per newton at the tip sets the scale of "far past".
+    const auto& R = model->regions[0];
+    const int l = model->local_index(0, tip);
+    REQUIRE(l >= 0);
+    const Eigen::VectorXd g = R.phi.middleRows<3>(3 * l).transpose() * Eigen::Vector3d(0, -1, 0);
+    const double per_newton = (R.psi.middleRows<3>(3 * l) * g.cwiseQuotient(R.eigenvalues)).norm();
+    REQUIRE(per_newton > 0);
+    const double carried = 2 * M_PI / per_newton, absurd = 100 * M_PI / per_newton;  // 2 pi and 100 pi of linear rotation
+    auto run = [&](bool warping, double extra, bool& refused) {
+        hm::WorldDesc wd;
+        wd.gravity.setZero();
+        hm::World world(wd);
+        hm::BodyDesc bd;
+        bd.warping = warping;
+        auto body = world.create_body(model, bd);
+        REQUIRE(body.is_ok());
+        std::vector<Eigen::Vector3d> x;
+        for (int s = 0; s < 20; ++s) {
+            REQUIRE(world.add_node_force(*body, tip, Eigen::Vector3d(0, -1, 0)).is_ok());
+            const auto st = world.add_node_force(*body, tip, Eigen::Vector3d(0, -extra, 0));
+            refused = !st;
+            if (refused) {
+                CHECK(st.message().find("add_node_force") != std::string::npos);
+                CHECK(st.message().find("refused") != std::string::npos);
+            }
+            REQUIRE(world.step(1e-3).is_ok());
+        }
+        REQUIRE(world.node_positions(*body, x).is_ok());
+        return x;
+    };
+    bool refused = false, none = false;
+    const auto only_small = run(true, 0.0, none);
+    CHECK_FALSE(none);
+    const auto with_absurd = run(true, absurd, refused);
+    CHECK(refused);
+    REQUIRE(with_absurd.size() == only_small.size());
+    double diff = 0;
+    for (size_t i = 0; i < with_absurd.size(); ++i) diff = std::max(diff, (with_absurd[i] - only_small[i]).norm());
+    CHECK(diff == 0.0);  // the refused force changed nothing, the 1 N force stayed
+    run(true, carried, refused);
+    CHECK_FALSE(refused);  // a load of 2 pi linear rotation is carried
+    run(false, absurd, refused);
+    CHECK_FALSE(refused);  // without warping nothing folds: accepted
+}

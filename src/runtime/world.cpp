@@ -301,6 +301,52 @@ Status World::set_state(BodyId id, const Eigen::VectorXd& q, const Eigen::Vector
     return Status::ok();
 }
 
+namespace {
+// Point loads modal warping cannot carry: with this step's point forces plus `extra` (copy,
+// model-space force), the linear static response q = K^-1 Phi^T f of each warped deformable
+// region must not turn any loaded node by more than kLoadTurns * pi (|Psi_c q|). The limit is
+// empirical (docs/STABILITY.md): warping stiffens a bending region, so its real rotation stays far
+// below the linear one while the load is one it carries (the stability atlas's 1e4 N tip force on
+// a soft bar: 4.1 rad linear static, 1.79 rad at most in the warped run, bounded), and a load far
+// past it folds the geometry through W(w)'s singular set at 2 pi and gains energy (1 MN: 137 rad
+// linear static, 393 rad and 1.34 x the work put in). Cost: the loaded nodes' rows, O(loads x k).
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kLoadTurns = 4;
+Status check_point_loads(const rt::Body& b, const std::vector<std::pair<int, Eigen::Vector3d>>& extra, const char* where) {
+    if (!b.desc.warping) return Status::ok();
+    const Model& m = *b.model;
+    for (size_t r = 0; r < m.regions.size(); ++r) {
+        const auto& R = m.regions[r];
+        if (R.kind != RegionKind::Deformable || R.modes() == 0) continue;
+        Eigen::VectorXd g = Eigen::VectorXd::Zero(R.modes());
+        std::vector<int> loaded;
+        auto add = [&](int c, const Eigen::Vector3d& F) {
+            if (m.copy_region[c] != static_cast<int>(r)) return;
+            const int l = m.copy_local[c];
+            g += R.phi.middleRows<3>(3 * l).transpose() * F;
+            loaded.push_back(l);
+        };
+        for (const auto& [c, F] : b.forces) add(c, F);
+        for (const auto& [c, F] : extra) add(c, F);
+        if (loaded.empty()) continue;
+        Eigen::VectorXd qs = Eigen::VectorXd::Zero(R.modes());
+        for (int j = 0; j < R.modes(); ++j)
+            if (R.eigenvalues[j] > 0) qs[j] = g[j] / R.eigenvalues[j];
+        for (int l : loaded) {
+            const double w = (R.psi.middleRows<3>(3 * l) * qs).norm();
+            if (w > kLoadTurns * kPi)
+                return Status::error(std::string(where) + ": with this step's point forces, region '" + R.name +
+                                     "' would turn node " + std::to_string(R.nodes[l]) + " by " + std::to_string(w) +
+                                     " rad in its linear static response, past the " + std::to_string(kLoadTurns * kPi) +
+                                     " rad modal warping carries (beyond it the shape folds through W(w)'s singular set "
+                                     "at 2 pi); the force is refused, this step's other forces stay (use a smaller or "
+                                     "spread load, a stiffer material, or warping off)");
+        }
+    }
+    return Status::ok();
+}
+}  // namespace
+
 Status World::add_node_force(BodyId id, int node, const Eigen::Vector3d& force) {
     auto* b = impl_->get(id);
     if (!b) return Status::error("add_node_force: " + bad_body(id));
@@ -310,7 +356,9 @@ Status World::add_node_force(BodyId id, int node, const Eigen::Vector3d& force) 
                              std::to_string(m.rest_positions.size()) + ")");
     if (!finite3(force)) return Status::error("add_node_force: non-finite force on node " + std::to_string(node));
     const auto [r, l] = m.node_copies[node].front();
-    b->forces.emplace_back(m.regions[r].copy_offset + l, b->desc.transform.linear().transpose() * force);
+    const std::pair<int, Eigen::Vector3d> f(m.regions[r].copy_offset + l, b->desc.transform.linear().transpose() * force);
+    if (auto st = check_point_loads(*b, {f}, "add_node_force"); !st) return st;
+    b->forces.push_back(f);
     rt::wake(*b);
     return Status::ok();
 }
@@ -324,7 +372,10 @@ Status World::add_region_force(BodyId id, int region, const Eigen::Vector3d& for
     const auto& R = m.regions[region];
     const double total = R.node_mass.sum();
     const Eigen::Vector3d fm = b->desc.transform.linear().transpose() * force;
-    for (int i = 0; i < R.local_nodes(); ++i) b->forces.emplace_back(R.copy_offset + i, fm * (R.node_mass[i] / total));
+    std::vector<std::pair<int, Eigen::Vector3d>> add;
+    for (int i = 0; i < R.local_nodes(); ++i) add.emplace_back(R.copy_offset + i, fm * (R.node_mass[i] / total));
+    if (auto st = check_point_loads(*b, add, "add_region_force"); !st) return st;
+    b->forces.insert(b->forces.end(), add.begin(), add.end());
     rt::wake(*b);
     return Status::ok();
 }
