@@ -202,8 +202,8 @@ TEST_CASE("reference stack: the harness runs a two-instance stack in both solver
     // bodies, run_reference one FEM system with body-body contact. Analytic: the upper box's
     // bottom at H within the two slops (3e-5 m each) and twice the lower box's 1-D column
     // shortening (1.5e-6 m, as above). Measured: reduced H - 6.06e-5 m, reference H - 6.13e-5 m
-    // (they agree to 1e-6 m, 3 % of the slop), RMS of all nodes 2.8e-5 of the diagonal (mean over
-    // the run; 2.1e-3 at the worst frame, the landing).
+    // (they agree to 1e-6 m, 3 % of the slop), RMS of all nodes 5.1e-6 of the diagonal (mean over
+    // the run; 1.3e-4 at the worst frame; 2.8e-5 and 2.1e-3 before the runtime's active-set finish).
     const double diag = std::sqrt(kA * kA + kH * kH + kA * kA), slop = 1e-4 * diag;
     const double column = 1.5 * 1000 * kG * kH * kH / 1e8;
     auto scene = hmtest::one_region_scene(1e8, 0.3, 1000, 20);
@@ -253,5 +253,5 @@ TEST_CASE("reference stack: the harness runs a two-instance stack in both solver
     CHECK(std::abs(red_bottom - ref_bottom) < 0.2 * slop);  // measured 0.03 slop
     CHECK(ref_bottom - ref_lower_top > -slop - column);
     CHECK(red_bottom - red_lower_top > -slop - column);
-    CHECK(cmp->rms_mean < 1e-4);  // both fall 1-2 mm and settle the same way (measured 2.8e-5)
+    CHECK(cmp->rms_mean < 1e-4);  // both fall 1-2 mm and settle the same way (measured 5.1e-6)
 }
