@@ -284,11 +284,13 @@ TEST_CASE("conflicting and excess constraints give a least-squares answer, never
 
 TEST_CASE("extremes stay finite and sensible") {
     const auto mesh = hmtest::box_mesh(6, 1, 1, 1.0, 0.2, 0.2);
-    auto run = [&](const SceneDesc& s, double dt, int steps, double force, Integrator in = Integrator::BackwardEuler) {
+    auto run = [&](const SceneDesc& s, double dt, int steps, double force, Integrator in = Integrator::BackwardEuler,
+                   bool warping = true) {
         const auto m = share(bake(mesh, nullptr, s));
         World world;
         BodyDesc bd;
         bd.integrator = in;
+        bd.warping = warping;
         auto body = world.create_body(m, bd);
         REQUIRE(body.is_ok());
         for (int i = 0; i < steps; ++i) {
@@ -320,8 +322,15 @@ TEST_CASE("extremes stay finite and sensible") {
     }
     for (double dt : {1e-5, 0.1}) run(anchored(hmtest::one_region_scene(1e5, 0.3, 1000, 12)), dt, 30, 0);
     for (Integrator in : {Integrator::BackwardEuler, Integrator::Newmark}) {
-        const auto x = run(anchored(hmtest::one_region_scene(1e5, 0.3, 1000, 12)), 0.01, 30, 1e6, in);
-        CHECK((x.back() - mesh.nodes.back()).norm() > 0.1);  // pushed hard, moved, still finite
+        // 1 MN on the soft bar's tip: without warping pushed hard, moved, still finite; with warping
+        // refused up front (past what warping carries; test_force_projection.cpp), nothing changed.
+        const auto x = run(anchored(hmtest::one_region_scene(1e5, 0.3, 1000, 12)), 0.01, 30, 1e6, in, false);
+        CHECK((x.back() - mesh.nodes.back()).norm() > 0.1);
+        const auto m = share(bake(mesh, nullptr, anchored(hmtest::one_region_scene(1e5, 0.3, 1000, 12))));
+        World world;
+        auto body = world.create_body(m);
+        REQUIRE(body.is_ok());
+        CHECK_FALSE(world.add_node_force(*body, static_cast<int>(mesh.nodes.size()) - 1, Eigen::Vector3d(0, 1e6, 0)).is_ok());
     }
     // a rigid region touching the deformable one at a single node, and zero constrained nodes
     {

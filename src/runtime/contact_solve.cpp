@@ -147,14 +147,18 @@ BodyPoints body_points(Body& b, const StepWork& w) {
 // classification is checked (lambda_n >= 0, inside the cone, free contacts at or above their
 // target, sliding against their velocity) and updated, up to kPolishPasses times. Accepted
 // only when consistent, else the sweeps' impulses stand. Cost: the Delassus blocks of every
-// pair of contacts that share a body, so only up to kPolishContacts contacts.
-constexpr int kPolishContacts = 24;
+// pair of contacts that share a body and a dense solve of the pressing ones, so only up to
+// kPolishContacts pressing contacts (and kPolishCandidates in all).
+constexpr int kPolishContacts = 24;     // pressing contacts (the solve's size)
+constexpr int kPolishCandidates = 256;  // all contacts of the step (the Delassus blocks)
 constexpr int kPolishPasses = 8;
 
 bool polish(std::vector<Contact>& contacts, const std::vector<Eigen::MatrixXd>& G, const std::vector<Eigen::MatrixXd>& Z,
             std::vector<Eigen::VectorXd>& du) {
     const int n = static_cast<int>(contacts.size());
-    if (n == 0 || n > kPolishContacts) return false;
+    int pressing = 0;
+    for (const auto& c : contacts) pressing += c.lambda[0] > 0 ? 1 : 0;
+    if (n == 0 || n > kPolishCandidates || pressing > kPolishContacts) return false;
     const int nb = static_cast<int>(G.size());
     std::vector<Eigen::MatrixXd> Wb(nb);  // per body: its rows times its responses
     for (int i = 0; i < nb; ++i)
