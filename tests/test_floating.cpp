@@ -2,6 +2,7 @@
 #include <doctest/doctest.h>
 
 #include <Eigen/Dense>
+#include <optional>
 
 #include "hybridmodal/reference.hpp"
 #include "test_util.hpp"
@@ -39,6 +40,28 @@ Eigen::Vector3d com(const Model& m, const std::vector<Eigen::Vector3d>& x) {
     for (const auto& R : m.regions)
         for (int i = 0; i < R.local_nodes(); ++i) c += R.node_mass[i] * x[R.nodes[i]], M += R.node_mass[i];
     return c / M;
+}
+
+// The full-space co-rotational reference of `scene` at rest shape, moving rigidly with velocity
+// v0 and spin w0 about its lumped centre of mass.
+std::optional<reference::CorotationalFem> spinning_reference(const TetMesh& mesh, const SceneDesc& scene, const Model& model,
+                                                             const Eigen::Vector3d& v0, const Eigen::Vector3d& w0) {
+    auto desc = reference::CorotationalFem::from_scene(mesh, scene, model.tet_region);
+    REQUIRE_MESSAGE(desc.is_ok(), desc.message());
+    auto ref = reference::CorotationalFem::create(mesh, *desc);
+    REQUIRE_MESSAGE(ref.is_ok(), ref.message());
+    const int n = static_cast<int>(mesh.nodes.size());
+    const Eigen::VectorXd& mass = ref->lumped_mass();
+    Eigen::Vector3d c0 = Eigen::Vector3d::Zero();
+    for (int i = 0; i < n; ++i) c0 += mass[i] * mesh.nodes[i];
+    c0 /= mass.sum();
+    Eigen::VectorXd x(3 * n), v(3 * n);
+    for (int i = 0; i < n; ++i) {
+        x.segment<3>(3 * i) = mesh.nodes[i];
+        v.segment<3>(3 * i) = v0 + w0.cross(mesh.nodes[i] - c0);
+    }
+    ref->set_state(x, v);
+    return std::move(*ref);
 }
 }  // namespace
 
@@ -210,21 +233,9 @@ TEST_CASE("a thrown, spinning hybrid body follows the full-space co-rotational r
     bd.angular_velocity = w0;
     auto body = world.create_body(model, bd);
     REQUIRE(body.is_ok());
-    auto desc = reference::CorotationalFem::from_scene(mesh, scene, model->tet_region);
-    REQUIRE_MESSAGE(desc.is_ok(), desc.message());
-    auto ref = reference::CorotationalFem::create(mesh, *desc);
-    REQUIRE_MESSAGE(ref.is_ok(), ref.message());
+    auto ref = spinning_reference(mesh, scene, *model, v0, w0);
     const int n = static_cast<int>(mesh.nodes.size());
     const Eigen::VectorXd& mass = ref->lumped_mass();
-    Eigen::Vector3d c0 = Eigen::Vector3d::Zero();
-    for (int i = 0; i < n; ++i) c0 += mass[i] * mesh.nodes[i];
-    c0 /= mass.sum();
-    Eigen::VectorXd x(3 * n), v(3 * n);
-    for (int i = 0; i < n; ++i) {
-        x.segment<3>(3 * i) = mesh.nodes[i];
-        v.segment<3>(3 * i) = v0 + w0.cross(mesh.nodes[i] - c0);
-    }
-    ref->set_state(x, v);
     std::vector<int> core_nodes = model->regions[0].nodes;
     std::vector<Eigen::Vector3d> Xc;
     for (int i : core_nodes) Xc.push_back(mesh.nodes[i]);
@@ -345,21 +356,8 @@ TEST_CASE("a soft body spun up follows the full-space co-rotational reference") 
     bd.angular_velocity = w0;
     auto body = world.create_body(model, bd);
     REQUIRE(body.is_ok());
-    auto desc = reference::CorotationalFem::from_scene(mesh, scene, model->tet_region);
-    REQUIRE_MESSAGE(desc.is_ok(), desc.message());
-    auto ref = reference::CorotationalFem::create(mesh, *desc);
-    REQUIRE_MESSAGE(ref.is_ok(), ref.message());
+    auto ref = spinning_reference(mesh, scene, *model, Eigen::Vector3d::Zero(), w0);
     const int n = static_cast<int>(mesh.nodes.size());
-    const Eigen::VectorXd& mass = ref->lumped_mass();
-    Eigen::Vector3d c0 = Eigen::Vector3d::Zero();
-    for (int i = 0; i < n; ++i) c0 += mass[i] * mesh.nodes[i];
-    c0 /= mass.sum();
-    Eigen::VectorXd x(3 * n), v(3 * n);
-    for (int i = 0; i < n; ++i) {
-        x.segment<3>(3 * i) = mesh.nodes[i];
-        v.segment<3>(3 * i) = w0.cross(mesh.nodes[i] - c0);
-    }
-    ref->set_state(x, v);
     double worst_angle = 0, worst_rms = 0;
     std::vector<Eigen::Vector3d> ours;
     const Eigen::VectorXd f = Eigen::VectorXd::Zero(3 * n);

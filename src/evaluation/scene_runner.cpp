@@ -370,6 +370,23 @@ Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const 
 
 namespace {
 
+// After a reference step: false (out.failure set) when its positions are not finite, else the
+// frame recorded. Shared by the one-body and several-body runs.
+bool record_reference_step(const reference::CorotationalFem& ref, int s, ReferenceRun& out) {
+    if (!ref.positions().allFinite()) {
+        out.finite = false;
+        out.failure = "step " + std::to_string(s) + ": non-finite positions";
+        return false;
+    }
+    out.nodes.push_back(ref.node_positions());
+    return true;
+}
+
+void finish_reference_run(ReferenceRun& out) {
+    out.steps = static_cast<int>(out.nodes.size());
+    out.median_step_ms = median(out.step_ms);
+}
+
 // Lumped-mass centre of the mesh's nodes.
 Eigen::Vector3d lumped_centre(const reference::CorotationalFem& ref, const std::vector<Eigen::Vector3d>& X, size_t first,
                               size_t count) {
@@ -475,15 +492,9 @@ Result<ReferenceRun> run_reference_bodies(const SceneCase& c, const SceneDesc& s
             break;
         }
         if (o.post_step) o.post_step(ref, s, t1);
-        if (!ref.positions().allFinite()) {
-            out.finite = false;
-            out.failure = "step " + std::to_string(s) + ": non-finite positions";
-            break;
-        }
-        out.nodes.push_back(ref.node_positions());
+        if (!record_reference_step(ref, s, out)) break;
     }
-    out.steps = static_cast<int>(out.nodes.size());
-    out.median_step_ms = median(out.step_ms);
+    finish_reference_run(out);
     return out;
 }
 
@@ -648,15 +659,9 @@ Result<ReferenceRun> run_reference(const SceneCase& c, const std::vector<int32_t
         }
         apply_rigid_drives(ref, orients, t0, t1);
         if (o.post_step) o.post_step(ref, s, t1);
-        if (!ref.positions().allFinite()) {
-            out.finite = false;
-            out.failure = "step " + std::to_string(s) + ": non-finite positions";
-            break;
-        }
-        out.nodes.push_back(ref.node_positions());
+        if (!record_reference_step(ref, s, out)) break;
     }
-    out.steps = static_cast<int>(out.nodes.size());
-    out.median_step_ms = median(out.step_ms);
+    finish_reference_run(out);
     return out;
 }
 

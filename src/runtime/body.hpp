@@ -48,6 +48,8 @@ struct Frame {
     /// current shape, Model::frame_inertia_at(q), set by set_frame_inertia whenever q changes.
     Eigen::Matrix3d P = Eigen::Matrix3d::Identity();
     Eigen::Vector3d I = Eigen::Vector3d::Ones();
+    /// Floor of those moments: 1/10 of the smallest rest moment (set once by init_frame) [kg m^2].
+    double I_floor = 1e-300;
     /// That inertia, model axes [kg m^2].
     [[nodiscard]] Eigen::Matrix3d inertia() const { return P * I.asDiagonal() * P.transpose(); }
     /// Angular velocity, world [rad/s].

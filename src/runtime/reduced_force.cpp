@@ -96,6 +96,8 @@ void init_frame(Body& b, const Eigen::Vector3d& v, const Eigen::Vector3d& w) {
     F.R = Eigen::Quaterniond(b.desc.transform.linear()).normalized();
     F.p = b.desc.transform * m.frame_com;
     F.V = v;
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> rest(m.frame_inertia, Eigen::EigenvaluesOnly);
+    F.I_floor = std::max(1e-300, 0.1 * rest.eigenvalues().minCoeff());
     set_frame_inertia(b);
     const Eigen::Matrix3d R = F.R.toRotationMatrix();
     F.L = R * F.inertia() * (R.transpose() * w);
@@ -103,14 +105,11 @@ void init_frame(Body& b, const Eigen::Vector3d& v, const Eigen::Vector3d& w) {
 }
 
 void set_frame_inertia(Body& b) {
-    const Model& m = *b.model;
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es0(m.frame_inertia, Eigen::EigenvaluesOnly);
-    const double floor = std::max(1e-300, 0.1 * es0.eigenvalues().minCoeff());
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(m.frame_inertia_at(b.q));
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(b.model->frame_inertia_at(b.q));
     Frame& F = b.frame;
     F.P = es.eigenvectors();
     if (F.P.determinant() < 0) F.P.col(2) *= -1;
-    F.I = es.eigenvalues().cwiseMax(floor);
+    F.I = es.eigenvalues().cwiseMax(F.I_floor);
 }
 
 Eigen::Vector3d copy_position(const Body& b, int copy) { return copy_position(b, b.q, copy); }
