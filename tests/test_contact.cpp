@@ -277,6 +277,64 @@ TEST_CASE("contact: two instances of one model stack and rest; a moving platform
     }
 }
 
+TEST_CASE("contact: soft boxes stacked on the same footprint rest on the top face; edge nodes do not sink past it") {
+    // The upper box stands exactly over the lower one, so its bottom edge nodes lie in the planes
+    // of the lower box's side faces. Once pressed in by the slop they are nearer those side faces
+    // than the top face; measured against the nearest face they would get a sideways normal and
+    // no support, and sink (4.6 mm on a 1 m box in the atlas, 0.4 % of the diagonal here, before
+    // the contact face was chosen at the start of the step and kept).
+    const double L = 0.6, W = 0.2, H = 0.2;
+    auto scene = hmtest::one_region_scene(1e6, 0.3, 1000, 12);
+    scene.lumped_mass = true;
+    const auto model = hmtest::share(hm::bake(hmtest::box_mesh(6, 2, 2, L, W, H), nullptr, scene));
+    hm::World world(awake_desc());
+    REQUIRE(world.add_collider(ground(0.8)).is_ok());
+    // The box is [0, L] x [0, W] x [0, H] in model space: 1 mm above the plane, 1 mm above the
+    // lower, and moved by 40 um in x and z: two of its bottom edges lie just inside the lower's
+    // footprint, 40 um from its side faces (less than the slop they are pressed in by).
+    const double off = 4e-5;
+    auto lower = world.create_body(model, placed(Eigen::Vector3d(0, 1e-3, 0)));
+    auto upper = world.create_body(model, placed(Eigen::Vector3d(off, W + 2e-3, off)));
+    REQUIRE(lower.is_ok());
+    REQUIRE(upper.is_ok());
+    std::vector<int> bottom, top;
+    for (size_t i = 0; i < model->rest_positions.size(); ++i) {
+        if (model->rest_positions[i].y() < 1e-9) bottom.push_back(static_cast<int>(i));
+        if (model->rest_positions[i].y() > W - 1e-9) top.push_back(static_cast<int>(i));
+    }
+    const double diag = model->bbox_diagonal, h = 1.0 / 60;
+    double deepest = 0, deepest_edge = 0;
+    std::vector<Eigen::Vector3d> xl, xu;
+    Eigen::Vector3d c_half = Eigen::Vector3d::Zero();
+    for (int s = 0; s < 120; ++s) {
+        REQUIRE(world.step(h).is_ok());
+        REQUIRE(world.node_positions(*lower, xl).is_ok());
+        REQUIRE(world.node_positions(*upper, xu).is_ok());
+        double top_y = 0;
+        for (int i : top) top_y += xl[i].y();
+        top_y /= static_cast<double>(top.size());
+        for (int i : bottom) {
+            const double d = top_y - xu[i].y();
+            deepest = std::max(deepest, d);
+            const auto& X = model->rest_positions[i];
+            const bool edge = X.x() < 1e-9 || X.x() > L - 1e-9 || X.z() < 1e-9 || X.z() > H - 1e-9;
+            if (edge) deepest_edge = std::max(deepest_edge, d);
+        }
+        if (s == 59) c_half = world.frame(*upper)->position;
+    }
+    const Eigen::Vector3d c_end = world.frame(*upper)->position;
+    MESSAGE("same-footprint stack: deepest upper-bottom node below the lower's top " << deepest / diag
+            << " of the diagonal (edge nodes " << deepest_edge / diag << "), upper frame drift over the last 1 s "
+            << (c_end - c_half).norm() << " m");
+    // The slop is 1e-4 of the diagonal; a quarter on top for the solver's tolerance.
+    CHECK(deepest < 1.25e-4 * diag);
+    CHECK(deepest_edge < 1.25e-4 * diag);
+    CHECK((c_end - c_half).norm() < 1e-4 * diag);
+    // Resting on the top face: no sideways push either.
+    CHECK(std::abs(c_end.x() - off - model->frame_com.x()) < 1e-4 * diag);
+    CHECK(std::abs(c_end.z() - off - model->frame_com.z()) < 1e-4 * diag);
+}
+
 TEST_CASE("contact: engine-supplied contacts hold a body like a collider; bad input is refused and changes nothing") {
     const auto model = rigid_block(0.2, 0.1, 0.2);
     hm::World world(awake_desc());

@@ -79,6 +79,9 @@ struct Body {
     /// Last step's contact impulses per (other side, sample): collider or body address, sample
     /// index -> world impulse per unit step [N] (warm start of the next step's solve).
     std::map<std::pair<const void*, int>, Eigen::Vector3d> contact_warm;
+    /// Body-body contacts: the other body's boundary triangle (index into its model's
+    /// boundary_triangles) each sample was measured against last step, kept while it stays close.
+    std::map<std::pair<const void*, int>, int> contact_face;
     /// This step's restitution targets (normal separation speed [m/s]) per (other side, sample),
     /// set by the first contact pass, kept by its correction pass.
     std::map<std::pair<const void*, int>, double> contact_bounce;

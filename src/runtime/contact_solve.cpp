@@ -12,12 +12,14 @@
 #include "runtime/contact_solve.hpp"
 #include "runtime/contact_broadphase.hpp"
 
+#include "contact/triangle_geometry.hpp"
 #include "hybridmodal/cpu_backend.hpp"
 
 #include <Eigen/Dense>
 #include <Eigen/QR>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <optional>
 #include <set>
@@ -50,12 +52,72 @@ Eigen::Matrix3d frame_of(const Eigen::Vector3d& n) {
     return B;
 }
 
+Eigen::Vector3d barycentric(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                            const Eigen::Vector3d& c);
+
 // The tet-mesh boundary of a body at the end of the step, as a surface (vertex i = node nodes[i]).
 struct Hull {
     SurfaceMesh mesh;
     std::vector<int> nodes;
     Eigen::AlignedBox3d box;
+    std::vector<Eigen::Vector3d> start;              ///< the vertices at the start of the step [m]
+    std::vector<std::vector<int>> vertex_triangles;  ///< per vertex: the triangles using it
+    double orientation = 1;                          ///< +1: triangles wind outwards, -1: inwards
 };
+
+// A point's contact face on a hull: the closest point's barycentric weights, the face's unit
+// outward normal and the point's signed distance along it [m], and its distance to the face.
+struct FaceHit {
+    int triangle = -1;
+    Eigen::Vector3d w = Eigen::Vector3d::Zero(), n = Eigen::Vector3d::Zero();
+    double dist = std::numeric_limits<double>::infinity(), phi = std::numeric_limits<double>::infinity();
+};
+FaceHit face_hit(const std::vector<Eigen::Vector3d>& verts, const std::array<int32_t, 3>& tri, double orientation,
+                 int t, const Eigen::Vector3d& x) {
+    FaceHit f;
+    const Eigen::Vector3d &a = verts[tri[0]], &b = verts[tri[1]], &c = verts[tri[2]];
+    const Eigen::Vector3d nn = orientation * (b - a).cross(c - a);
+    if (!(nn.norm() > 0)) return f;
+    const Eigen::Vector3d p = contact::closest_on_triangle(x, a, b, c).point;
+    f.triangle = t;
+    f.w = barycentric(p, a, b, c);
+    f.n = nn.normalized();
+    f.dist = (x - p).norm();
+    f.phi = f.n.dot(x - p);
+    return f;
+}
+// The face a point is measured against, chosen where both bodies were at the START of the step
+// (x0 against the hull's start positions; the planned end can lie far inside, nearer a side
+// face than the face it came through): among the triangles around `nearest` (the one nearest
+// the planned end) and the face it pressed on last step, the nearest; at a tie (a point over an
+// edge or a corner) the one whose plane the point is furthest outside, so a point over a box's
+// top edge is measured along the top face, not along the side face whose plane it lies in. Then
+// persistence: last step's face stays while it is within `keep` of the nearest (a corner node
+// that has sunk to the slop is nearer the side face's plane it lies in than the top face it came
+// through). The chosen face is returned as it is at the end of the step, measured from x1.
+FaceHit contact_face(const Hull& h, int nearest, const Eigen::Vector3d& x0, const Eigen::Vector3d& x1, int last,
+                     double tie, double keep) {
+    const auto& tris = h.mesh.triangles;
+    if (last >= 0 && static_cast<size_t>(last) >= tris.size()) last = -1;
+    auto at_start = [&](int t) { return face_hit(h.start, tris[static_cast<size_t>(t)], h.orientation, t, x0); };
+    FaceHit best;
+    for (int v : tris[static_cast<size_t>(nearest)])
+        for (int t : h.vertex_triangles[static_cast<size_t>(v)]) {
+            const FaceHit f = at_start(t);
+            if (f.triangle < 0) continue;
+            if (f.dist < best.dist - tie || (f.dist <= best.dist + tie && f.phi > best.phi)) {
+                const double d = std::min(f.dist, best.dist);
+                best = f;
+                best.dist = d;
+            }
+        }
+    if (last >= 0 && last != best.triangle) {
+        const FaceHit kept = at_start(last);
+        if (kept.triangle >= 0 && kept.dist <= best.dist + keep) best = kept;
+    }
+    if (best.triangle < 0) return best;
+    return face_hit(h.mesh.vertices, tris[static_cast<size_t>(best.triangle)], h.orientation, best.triangle, x1);
+}
 
 Hull hull_of(const Body& b, const StepWork& w) {
     const Model& m = *b.model;
@@ -72,9 +134,18 @@ Hull hull_of(const Body& b, const StepWork& w) {
     }
     for (int v : h.nodes) {
         h.mesh.vertices.push_back(point_end(b, w, copies_of(m.node_embedding[v])));
+        h.start.push_back(point_start(b, copies_of(m.node_embedding[v])));
         h.box.extend(h.mesh.vertices.back());
     }
     h.mesh.source = "body surface";
+    h.vertex_triangles.resize(h.nodes.size());
+    double volume6 = 0;
+    for (size_t t = 0; t < h.mesh.triangles.size(); ++t) {
+        const auto& tri = h.mesh.triangles[t];
+        for (int k = 0; k < 3; ++k) h.vertex_triangles[static_cast<size_t>(tri[k])].push_back(static_cast<int>(t));
+        volume6 += h.mesh.vertices[tri[0]].dot(h.mesh.vertices[tri[1]].cross(h.mesh.vertices[tri[2]]));
+    }
+    h.orientation = volume6 < 0 ? -1.0 : 1.0;
     return h;
 }
 
@@ -301,6 +372,7 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
         if (!b.desc.collide) {
             b.external.clear();
             b.contact_warm.clear();
+            b.contact_face.clear();
             b.last_contacts = 0;
             b.last_penetration = 0;
             continue;
@@ -390,6 +462,7 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
     if (s.body_body && nb > 1) {
         std::vector<std::optional<Hull>> hulls(nb);
         std::vector<std::optional<TriangleMeshSdf>> sdf(nb);
+        std::vector<std::map<std::pair<const void*, int>, int>> faces(nb);  // this pass's contact faces
         auto usable = [&](int i) {
             return bodies[i]->desc.collide && !bodies[i]->asleep && pts[i].sampling && !bodies[i]->model->boundary_triangles.empty();
         };
@@ -426,19 +499,25 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
                         if (!(q.phi < margin) || !q.normal.allFinite()) continue;
                         const MeshClosest cl = sdf[j]->closest(x1);
                         if (cl.triangle < 0) continue;
-                        const auto& tri = hulls[j]->mesh.triangles[cl.triangle];
-                        const Eigen::Vector3d bc = barycentric(cl.point, hulls[j]->mesh.vertices[tri[0]],
-                                                               hulls[j]->mesh.vertices[tri[1]], hulls[j]->mesh.vertices[tri[2]]);
+                        const std::pair<const void*, int> key{bodies[j], k};
+                        const auto last = bodies[i]->contact_face.find(key);
+                        const double diag = std::max(bodies[i]->model->bbox_diagonal, 1e-300);
+                        const FaceHit f = contact_face(*hulls[j], cl.triangle, x0, x1,
+                                                       last != bodies[i]->contact_face.end() ? last->second : -1,
+                                                       1e-9 * diag, (s.slop + s.margin) * diag);
+                        if (f.triangle < 0) continue;
+                        faces[i][key] = f.triangle;
+                        const auto& tri = hulls[j]->mesh.triangles[f.triangle];
                         Contact ct;
                         ct.a = i;
                         ct.b = j;
                         ct.pa = pts[i].sampling->samples[static_cast<size_t>(k)];
-                        ct.key = {bodies[j], k};
+                        ct.key = key;
                         for (int t = 0; t < 3; ++t)
                             for (const auto& [copy, wt] : copies_of(bodies[j]->model->node_embedding[hulls[j]->nodes[tri[t]]]))
-                                ct.pb.emplace_back(copy, wt * bc[t]);
-                        ct.B = frame_of(q.normal.normalized());
-                        ct.phi1 = q.phi;
+                                ct.pb.emplace_back(copy, wt * f.w[t]);
+                        ct.B = frame_of(f.n);
+                        ct.phi1 = f.phi;
                         const Eigen::Vector3d vb = (point_end(*bodies[j], works[j], ct.pb) - point_start(*bodies[j], ct.pb)) / works[i].h;
                         ct.v0 = ct.B.transpose() * ((x1 - x0) / works[i].h - vb);
                         ct.mu = s.body_friction;
@@ -447,6 +526,8 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
                     }
                 }
             }
+        for (int i = 0; i < nb; ++i)
+            if (usable(i)) bodies[i]->contact_face = std::move(faces[i]);
     }
     if (contacts.empty()) {
         for (Body* b : bodies)
