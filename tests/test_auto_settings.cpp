@@ -318,3 +318,51 @@ TEST_CASE("reference: an orient action on a rigid region is driven rigidly with 
     MESSAGE("rms error against the driven reference: exact " << err[0] << ", warped " << err[1] << " of the diagonal");
     CHECK(err[0] < err[1]);
 }
+
+TEST_CASE("evaluation: an orient action the reference cannot apply is left out alone; the ones it drives stay in") {
+    // Scene A: the clamped hybrid bar with its rigid block turned by pi/2 (the reference drives
+    // it). Scene B: A plus an orient action on the deformable flesh (the reference cannot apply
+    // it). B's error is measured on a reduced run without the flesh action only, so it is A's
+    // problem in both solvers and must give A's error; a run that dropped every orient action
+    // would compare an unturned block with a turned one.
+    TetMesh mesh = hmtest::box_mesh(8, 2, 2, 1.0, 0.2, 0.2);
+    SceneDesc a = hmtest::hybrid_bar_scene(20, -1, 0.75, true);
+    a.simulation.dt = 0.01;
+    a.simulation.alpha = 1.0;
+    ActionDesc turn;
+    turn.type = ActionDesc::Type::Orient;
+    turn.region = "block";
+    turn.keys = {{{0, 0, 0, 0}}, {{1, 1.5707963267948966, 0, 0}}};
+    a.actions.push_back(turn);
+    SceneDesc b = a;
+    ActionDesc hold = turn;
+    hold.region = "body";
+    hold.keys = {{{0, 0, 0, 0}}, {{0.5, 0, 0.3, 0}}};
+    b.actions.push_back(hold);
+    const SceneCase ca = SceneCase::from_memory(a, mesh, "turned_bar");
+    const SceneCase cb = SceneCase::from_memory(b, mesh, "turned_bar_and_flesh");
+    Evaluator ea(ca, 120, 1), eb(cb, 120, 1);
+    REQUIRE(ea.init().is_ok());
+    REQUIRE(eb.init().is_ok());
+    const Measured ma = ea.measure(Knobs{}, false), mb = eb.measure(Knobs{}, false);
+    REQUIRE_MESSAGE(ma.ok, ma.error);
+    REQUIRE_MESSAGE(mb.ok, mb.error);
+    auto rb = eb.reference(1.0);
+    REQUIRE(rb.is_ok());
+    CHECK((*rb)->orients_driven == 1);
+    REQUIRE((*rb)->orients_skipped_actions.size() == 1);
+    CHECK((*rb)->orients_skipped_actions[0] == 1);
+    CHECK(mb.run.orient_actions == 2);  // the scene as given runs both
+    // What dropping every orient action would measure: the unturned block against the turned one.
+    RunOptions none;
+    none.frames = 120;
+    none.skip_orient = true;
+    auto unturned = run_reduced(cb, mb.model, Knobs{}, none);
+    REQUIRE(unturned.is_ok());
+    auto wrong = compare(*mb.model, *unturned, **rb, tip_node(*mb.model));
+    REQUIRE(wrong.is_ok());
+    MESSAGE("rms vs reference: block turned " << ma.cmp.rms_mean << ", block turned + flesh orient " << mb.cmp.rms_mean
+            << ", every orient action dropped " << wrong->rms_mean);
+    CHECK(mb.cmp.rms_mean == doctest::Approx(ma.cmp.rms_mean).epsilon(1e-9));
+    CHECK(wrong->rms_mean > 1.5 * ma.cmp.rms_mean);
+}

@@ -11,9 +11,12 @@
 //    node (one trial step, one Newton update of the force, then the step: a
 //    spring of the stiffness that exactly meets the target for the linearised
 //    step). It costs two reference steps per frame.
-//  * orient: NOT applied in the reference (it has no rotational coordinates);
-//    when a scene has orient actions, the error figures come from a second
-//    reduced run with the orient actions skipped too (`orient_skipped`).
+//  * orient: on a rigid region of an anchored body (no anchored node in it), the
+//    reference places the region's nodes rigidly at the target rotation about their
+//    centre of mass after each step (reference_drive); the others (deformable
+//    regions, anchored rigid parts, free bodies) are NOT applied in the reference,
+//    and the error figures then come from a second reduced run with exactly those
+//    left out (`ReferenceRun::orients_skipped_actions`, RunOptions::skip_orient_actions).
 //
 // Contact: both runs get the scene's colliders (built with make_collider, mesh files
 // read; the reference tests its tet-boundary nodes, docs/CONTACT.md "Reference").
@@ -78,7 +81,10 @@ struct RunOptions {
     int frames = 100;                ///< frames at the *scene's* dt; the run covers frames * dt seconds
     bool record_nodes = true;        ///< keep node positions per frame (needed for errors)
     bool record_render = false;      ///< keep render-vertex positions per frame
-    bool skip_orient = false;        ///< leave out orient actions
+    bool skip_orient = false;        ///< leave out every orient action
+    /// Leave out these orient actions (indices into the scene's actions), e.g. the ones the
+    /// reference could not apply (ReferenceRun::orients_skipped_actions); the others still run.
+    std::vector<int> skip_orient_actions;
     bool normals = true;             ///< reconstruct normals too (timed)
     bool measure_w = false;          ///< max |w| over nodes (not timed)
     int timing_reps = 1;             ///< time the frame loop this many times (best-of by median); first run records
@@ -130,6 +136,7 @@ struct ReferenceRun {
     int drags = 0;                  ///< hard drags (held on their targets by a solved point force)
     int soft_drags = 0;             ///< soft drags: springs of the drag's stiffness [N/m] (CorotationalFem soft constraints)
     int orients_skipped = 0;        ///< orient actions the reference left out (deformable region, anchored rigid part, free body)
+    std::vector<int> orients_skipped_actions;  ///< their indices in the scene's actions
     int orients_driven = 0;         ///< orient actions on rigid regions, driven rigidly with free translation
     int compliance_updates = 0;     ///< drag compliance measurements (3 trial solves per dragged node each)
     double max_drag_miss = 0;       ///< max |x_p - target| after a step / bbox diagonal
@@ -187,7 +194,7 @@ struct Measured {
     int deformable_modes = 0;    ///< of the deformable regions
     int free_dofs = 0;
     ReducedRun run;              ///< the scene as given (timing, boundary deviation, energy)
-    Comparison cmp;              ///< against the reference (orient actions skipped in both if any)
+    Comparison cmp;              ///< against the reference (orient actions it cannot apply skipped in both)
     double rms_vs_fine = -1;     ///< RMS mean against the finest reference computed (dt sweeps)
     double ms_per_step = 0;      ///< median step + reconstruction
     double ms_per_frame = 0;     ///< per scene time step (ms_per_step / dt_scale)

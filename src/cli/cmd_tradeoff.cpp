@@ -355,7 +355,7 @@ int run_tradeoff(const TradeArgs& a) {
         if (orients && (!ref1 || (*ref1)->orients_skipped > 0))
             notes.push_back(std::to_string(ref1 ? (*ref1)->orients_skipped : orients) +
                             " orient action(s) (on deformable regions, anchored rigid parts or a free body): NOT applied in "
-                            "the reference; errors compare a reduced run with the orient actions skipped too (timing, "
+                            "the reference; errors compare a reduced run with those orient actions skipped too (the driven ones kept; timing, "
                             "boundary deviation and volume come from the full scene)");
         notes.push_back("errors are fractions of the rest bbox diagonal (" + fmt(base.bbox_diagonal, 4) +
                         " m); RMS over nodes per step, mean/max over the run; reference = CorotationalFem at the same dt, "

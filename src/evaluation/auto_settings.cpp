@@ -222,7 +222,10 @@ Result<AutoChoice> choose_settings(const SceneCase& c, const AutoBudget& budget,
         ch.notes.push_back(s.str());
     }
     if (ev.has_orient())
-        ch.notes.push_back("the scene's orient actions are skipped in the error measurement (the reference cannot apply them)");
+        if (auto ref = ev.reference(cur.knobs.dt_scale); ref && (*ref)->orients_skipped > 0)
+            ch.notes.push_back(std::to_string((*ref)->orients_skipped) +
+                               " of the scene's orient actions (on deformable regions, anchored rigid parts or a free body) "
+                               "are skipped in the error measurement: the reference cannot apply them");
     return ch;
 }
 

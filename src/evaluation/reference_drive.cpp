@@ -15,18 +15,19 @@ Eigen::Matrix3d rotation(const Eigen::Vector3d& w) {
 }  // namespace
 
 std::vector<RigidDrive> rigid_drives(const SceneDesc& scene, const TetMesh& mesh, const std::vector<int32_t>& tet_region,
-                                     const reference::CorotationalFem& ref, int& skipped) {
+                                     const reference::CorotationalFem& ref, std::vector<int>& skipped) {
     std::vector<RigidDrive> out;
-    skipped = 0;
+    skipped.clear();
     bool any_anchor = false;
     for (auto a : ref.anchored()) any_anchor = any_anchor || a;
-    for (const auto& act : scene.actions) {
+    for (size_t ai = 0; ai < scene.actions.size(); ++ai) {
+        const ActionDesc& act = scene.actions[ai];
         if (act.type != ActionDesc::Type::Orient) continue;
         int region = -1;
         for (size_t r = 0; r < scene.regions.size(); ++r)
             if (scene.regions[r].name == act.region) region = static_cast<int>(r);
         if (!any_anchor || region < 0 || scene.regions[static_cast<size_t>(region)].kind != RegionKind::Rigid) {
-            ++skipped;
+            skipped.push_back(static_cast<int>(ai));
             continue;
         }
         std::set<int> nodes;
@@ -46,7 +47,7 @@ std::vector<RigidDrive> rigid_drives(const SceneDesc& scene, const TetMesh& mesh
             m += d.mass.back();
         }
         if (anchored || !(m > 0)) {
-            ++skipped;
+            skipped.push_back(static_cast<int>(ai));
             continue;
         }
         d.c0 /= m;

@@ -25,10 +25,10 @@ struct RigidDrive {
 
 /// Drives for the scene's orient actions that the reference can apply: actions on rigid regions
 /// without an anchored node, on an anchored body (world = model axes, as the orientation target).
-/// `skipped` counts the others (orient on deformable regions, on anchored rigid regions or on a
-/// free body: the reference leaves them out).
+/// `skipped` lists the others by their index in scene.actions (orient on deformable regions, on
+/// anchored rigid regions or on a free body: the reference leaves them out).
 std::vector<RigidDrive> rigid_drives(const SceneDesc& scene, const TetMesh& mesh, const std::vector<int32_t>& tet_region,
-                                     const reference::CorotationalFem& ref, int& skipped);
+                                     const reference::CorotationalFem& ref, std::vector<int>& skipped);
 
 /// After the reference's step from t0 to t1 [s]: every driven region's nodes placed rigidly at
 /// the target rotation R(t1) about their current centre of mass (x = c + R (X - c0)), moving

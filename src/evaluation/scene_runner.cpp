@@ -210,7 +210,8 @@ Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const 
             ConstraintId c;
         };
         std::vector<Live> live;
-        for (const auto& act : scene.actions) {
+        for (size_t ai = 0; ai < scene.actions.size(); ++ai) {
+            const ActionDesc& act = scene.actions[ai];
             Live l{&act, {}, {}};
             if (act.type == ActionDesc::Type::Force) {
                 for (int i = 0; i < n; ++i)
@@ -223,7 +224,9 @@ Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const 
                 if (!cid) return cid.status();
                 l.c = *cid;
             } else {
-                if (o.skip_orient) continue;
+                if (o.skip_orient || std::find(o.skip_orient_actions.begin(), o.skip_orient_actions.end(),
+                                               static_cast<int>(ai)) != o.skip_orient_actions.end())
+                    continue;
                 int region = -1;
                 for (size_t r = 0; r < m.regions.size(); ++r)
                     if (m.regions[r].name == act.region) region = static_cast<int>(r);
@@ -569,7 +572,8 @@ Result<ReferenceRun> run_reference(const SceneCase& c, const std::vector<int32_t
         }
     }
     // Orient actions on rigid regions: driven rigidly with free translation (reference_drive.hpp).
-    std::vector<RigidDrive> orients = rigid_drives(scene, c.mesh, tet_region, ref, out.orients_skipped);
+    std::vector<RigidDrive> orients = rigid_drives(scene, c.mesh, tet_region, ref, out.orients_skipped_actions);
+    out.orients_skipped = static_cast<int>(out.orients_skipped_actions.size());
     for (auto& d : orients)
         for (const auto& dr : drags)
             if (std::find(d.nodes.begin(), d.nodes.end(), dr.node) != d.nodes.end()) d.pivot = dr.node;
@@ -776,7 +780,8 @@ Measured Evaluator::measure(const Knobs& k, bool record_render) {
         return out;
     }
     // Orient actions the reference drives (rigid regions of an anchored body) are compared as
-    // they are; when it had to leave some out, the error is measured on a reduced run without them.
+    // they are; when it had to leave some out, the error is measured on a reduced run without
+    // those (the ones it drives stay in).
     const bool skip_orient = orient_ && (*ref)->orients_skipped > 0;
     RunOptions o;
     o.frames = frames_;
@@ -793,7 +798,7 @@ Measured Evaluator::measure(const Knobs& k, bool record_render) {
     if (skip_orient) {
         RunOptions o2 = o;
         o2.timing_reps = 1;
-        o2.skip_orient = true;
+        o2.skip_orient_actions = (*ref)->orients_skipped_actions;  // the ones it drives still run
         o2.record_render = record_render;
         auto r2 = run_reduced(c_, model, k, o2);
         if (!r2) {
