@@ -160,16 +160,16 @@ TEST_CASE("contact: a dropped hybrid body comes to rest on the ground; no sinkin
     CHECK(-rest.min_y < 0.002 * diag);
     CHECK(highest <= start_com + 1e-9);
     // Contact impulses only remove relative velocity, but a soft free body relaxing on the ground
-    // still shows a small per-step gain of total energy while it settles. It was 2e-6 J (linear)
-    // and 6.4e-6 J (warped) per step on ~18 J: sweeps stopped early (linear) and rows linearised
-    // at the planned step (warped). With the exact active-set solve and the warped correction
-    // pass: 5.6e-7 and 3.5e-7 J (measured 2026-12-21; docs/CONTACT.md "Open"). Bounded, not zero.
-    CHECK(gain <= 1e-7 * std::abs(prev_e));
-    // At rest: without warping the body stands still to rounding (5.6e-15 m over 0.5 s; 3e-7 m
-    // before the exact solve). A warped free soft body still creeps a little: 5.2e-6 m per 0.5 s
-    // (1.15e-5 m before the correction pass), its frame yawing at ~1e-4 rad/s while the warped
-    // modes turn the other way where it touches (docs/CONTACT.md "Open").
-    CHECK(drift < (warping ? 2e-5 : 1e-9) * diag);
+    // still showed a small per-step gain of total energy while it settled: 2e-6 J (linear) and
+    // 6.4e-6 J (warped) per step on ~18 J (sweeps stopped early; rows linearised at the planned
+    // step), 5.6e-7 and 3.5e-7 J with the exact active-set finish and the warped correction pass,
+    // and now, with the finish no longer cycling between sticking and impending slip
+    // (2026-12-21, docs/CONTACT.md "Solve"), 1.9e-12 J linear and 6.1e-7 J warped.
+    CHECK(gain <= (warping ? 1e-7 : 1e-10) * std::abs(prev_e));
+    // At rest: without warping the body stands still to rounding (5.0e-15 m over 0.5 s; 3e-7 m
+    // before the exact finish). Warped it crept 1.15e-5 m per 0.5 s before the correction pass and
+    // 5.2e-6 m with it while the finish cycled and was thrown away; 3.4e-10 m now.
+    CHECK(drift < (warping ? 1e-8 : 1e-9) * diag);
     CHECK(rest.min_y < 0.01 * diag);  // it is on the ground, not hovering
     }
 }

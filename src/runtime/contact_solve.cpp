@@ -264,6 +264,12 @@ bool polish(std::vector<Contact>& contacts, const std::vector<Eigen::MatrixXd>& 
             dir[c] = tn > 0 ? Eigen::Vector2d(k.lambda.tail<2>() / tn) : Eigen::Vector2d::Zero();
         }
     }
+    std::vector<std::vector<int>> seen;  // the classifications solved so far
+    {
+        std::vector<int> key(n);
+        for (int c = 0; c < n; ++c) key[c] = static_cast<int>(st[c]);
+        seen.push_back(std::move(key));
+    }
     for (int pass = 0; pass < kPolishPasses; ++pass) {
         // Unknowns: 3 per sticking contact, 1 per sliding one; lambda_c = E_c x_c.
         std::vector<int> at(n, -1);
@@ -325,15 +331,26 @@ bool polish(std::vector<Contact>& contacts, const std::vector<Eigen::MatrixXd>& 
                 const double tn = l.tail<2>().norm();
                 if (tn > k.mu * l[0]) st[c] = Slide, dir[c] = l.tail<2>() / tn, changed = true;
             } else if (k.mu > 0) {
-                // Sliding: friction must oppose the sliding velocity; a contact that stopped sticks.
+                // Sliding: friction must oppose the sliding velocity. One that ends (to the
+                // tolerance) at rest with its friction on the cone is impending slip, consistent
+                // as it is (as sticking it needed friction outside the cone: the two states would
+                // alternate).
                 const Eigen::Vector2d vt = vc.tail<2>();
-                if (vt.norm() <= k.tol) {
-                    st[c] = Stick, changed = true;
-                } else {
+                if (vt.norm() > k.tol) {
                     const Eigen::Vector2d want = -vt.normalized();
-                    if ((want - dir[c]).norm() > 1e-9) dir[c] = want, changed = true;
+                    // Moving the way its friction pushes: the friction overshot, less would do.
+                    if (want.dot(dir[c]) < 0) st[c] = Stick, changed = true;
+                    else if ((want - dir[c]).norm() > 1e-9) dir[c] = want, changed = true;
                 }
             }
+        }
+        if (changed) {
+            // A classification solved before (not only a sliding direction turned): it cycles and
+            // will not settle; keep the sweeps' impulses.
+            std::vector<int> key(n);
+            for (int c = 0; c < n; ++c) key[c] = static_cast<int>(st[c]);
+            if (key != seen.back() && std::find(seen.begin(), seen.end(), key) != seen.end()) return false;
+            if (key != seen.back()) seen.push_back(std::move(key));
         }
         if (!changed) {
             for (int c = 0; c < n; ++c) contacts[c].lambda = lam.segment<3>(3 * c);
