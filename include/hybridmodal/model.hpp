@@ -19,6 +19,15 @@
 
 namespace hm {
 
+/// One tet of a deformable region for the nonlinear tier (derived at bake/load time): its
+/// local nodes, rest shape gradients g_a (rows, [1/m]; F = sum_a x_a g_a^T), rest volume [m^3]
+/// and Lame parameters [Pa] of the region's material.
+struct TetElement {
+    std::array<int32_t, 4> local{};
+    Eigen::Matrix<double, 4, 3> g = Eigen::Matrix<double, 4, 3>::Zero();
+    double volume = 0, lambda = 0, mu = 0;
+};
+
 /// One region's reduced basis. Local node i of the region is input node nodes[i].
 /// Row 3*i+c of phi / psi is node i, component c (x, y, z).
 struct RegionModel {
@@ -46,6 +55,8 @@ struct RegionModel {
     /// Derived: sum_i m_i Phi_i^T (k x 3): the projection of a uniform acceleration a
     /// (gravity without warping) is mass_phi * a.
     Eigen::MatrixXd mass_phi;
+    /// Derived (deformable regions): the region's tets for the nonlinear tier (BodyDesc::nonlinear).
+    std::vector<TetElement> elements;
     int offset = 0;                  ///< first reduced coordinate of this region in a body's q (derived)
     int copy_offset = 0;             ///< first node copy of this region (derived); copy = copy_offset + local
 

@@ -48,6 +48,11 @@ struct RegionDesc {
     std::string material;  ///< key into SceneDesc::materials
     int modes = 20;        ///< modes kept (deformable); ignored for rigid
     bool all_modes = false;  ///< "modes": "all" — dense solve, every mode (small meshes)
+    /// "modal_derivatives": the basis also spans the modal derivatives (Barbic and James 2005)
+    /// of this many leading vibration modes, m (m + 1) / 2 vectors more, re-diagonalised so the
+    /// rest stiffness stays diagonal (every tier can use the model). -1: the default, 0 unless
+    /// the scene's deformation is "nonlinear" (then 9, capped by the region's free DOFs).
+    int modal_derivatives = -1;
     RegionSelect select;
 };
 
@@ -90,6 +95,9 @@ struct SimulationDesc {
     double beta = 0.0;                      ///< Rayleigh stiffness damping [s]
     Eigen::Vector3d gravity{0, -9.81, 0};   ///< [m/s^2]
     bool warping = true;
+    /// "deformation": "linear" (warping false), "warped" (the paper, default) or "nonlinear":
+    /// exact co-rotational elastic forces in the basis, x = X + Phi q (warping false; docs/ACCURACY.md).
+    bool nonlinear = false;
     RigidKinematics rigid_kinematics = RigidKinematics::Exact;  ///< "rigid_kinematics": "exact" | "warped"
     ForceProjection force_projection = ForceProjection::Consistent;  ///< "force_projection": "consistent" | "rotated"
     ContactSamples contact_samples = ContactSamples::TetBoundary;  ///< "contact_samples"

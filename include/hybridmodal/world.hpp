@@ -94,6 +94,10 @@ struct BodyDesc {
     double alpha = 0.0;   ///< Rayleigh mass damping [1/s]
     double beta = 0.0;    ///< Rayleigh stiffness damping [s]
     bool warping = true;  ///< false: pure linear modal dynamics (rigid regions linear too)
+    /// The nonlinear tier (needs warping = false): the deformable regions' elastic forces and
+    /// tangent are the exact co-rotational ones of their tets at x = X + Phi q, projected on the
+    /// basis (a model baked with modal derivatives spans large bending; docs/ACCURACY.md).
+    bool nonlinear = false;
     RigidKinematics rigid_kinematics = RigidKinematics::Exact;  ///< with warping on
     /// With warping on: how gravity and a free body's frame inertia reach the deformable
     /// modes (scene.hpp ForceProjection; Rotated is the modal-warping paper's form; point

@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "hybridmodal/mesh.hpp"
+#include "hybridmodal/fem.hpp"
 #include "hybridmodal/model.hpp"
 
 namespace hm {
@@ -97,6 +98,35 @@ Status Model::finalize() {
     total_copies = coff;
     for (int i = 0; i < n; ++i)
         if (node_copies[i].empty()) return Status::error("model: node " + std::to_string(i) + " belongs to no region");
+    // The nonlinear tier's elements (deformable regions): rest shape gradients, volume, Lame.
+    for (size_t r = 0; r < regions.size(); ++r) {
+        RegionModel& R = regions[r];
+        R.elements.clear();
+        if (R.kind != RegionKind::Deformable) continue;
+        const auto [lambda, mu] = fem::lame(R.material.E, R.material.nu);
+        R.elements.reserve(R.tets.size());
+        for (int t : R.tets) {
+            TetElement e;
+            std::array<Eigen::Vector3d, 4> x;
+            for (int a = 0; a < 4; ++a) {
+                const int g = tets[static_cast<size_t>(t)][a];
+                if (g < 0 || g >= n) return Status::error("model: tet " + std::to_string(t) + " node index out of range");
+                int local = -1;
+                for (const auto& [cr, l] : node_copies[g])
+                    if (cr == static_cast<int>(r)) local = l;
+                if (local < 0)
+                    return Status::error("model: region '" + R.name + "': tet " + std::to_string(t) + " has a node outside it");
+                e.local[a] = local;
+                x[a] = rest_positions[g];
+            }
+            e.volume = std::abs(fem::tet_volume(x));
+            if (!(e.volume > 0)) return Status::error("model: region '" + R.name + "': tet " + std::to_string(t) + " is degenerate");
+            e.g = fem::shape_gradients(x);
+            e.lambda = lambda, e.mu = mu;
+            if (!e.g.allFinite()) return Status::error("model: region '" + R.name + "': tet " + std::to_string(t) + " is degenerate");
+            R.elements.push_back(e);
+        }
+    }
 
     node_embedding.assign(n, {});
     for (int i = 0; i < n; ++i) {

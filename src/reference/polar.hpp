@@ -1,20 +1,8 @@
-// Robust rotation part of a 3x3 deformation gradient (reference solvers only).
+// Robust rotation part of a 3x3 deformation gradient: the runtime's (model/polar.hpp), so
+// the reference and the nonlinear tier rotate their elements the same way.
 #pragma once
-#include <Eigen/Dense>
+#include "model/polar.hpp"
 
 namespace hm::reference {
-
-/// Rotation R of the polar decomposition F = R S, from an SVD F = U Sigma V^T:
-/// R = U V^T, with the reflection fix: when det(U V^T) < 0 (an inverted or
-/// flattened element) the singular vector of the smallest singular value is
-/// negated, so that det(R) = +1 always. Degenerate F (rank < 3, even F = 0)
-/// gives a proper rotation too (the identity for F = 0).
-inline Eigen::Matrix3d polar_rotation(const Eigen::Matrix3d& F) {
-    const Eigen::JacobiSVD<Eigen::Matrix3d> svd(F, Eigen::ComputeFullU | Eigen::ComputeFullV);
-    Eigen::Matrix3d U = svd.matrixU();
-    const Eigen::Matrix3d V = svd.matrixV();
-    if ((U * V.transpose()).determinant() < 0) U.col(2) = -U.col(2);  // singular values are sorted descending
-    return U * V.transpose();
-}
-
+using fem::polar_rotation;
 }  // namespace hm::reference

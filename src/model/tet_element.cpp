@@ -1,4 +1,5 @@
-// Linear tetrahedron: volume, shape gradients, stiffness, consistent mass.
+// Linear tetrahedron: volume, shape gradients, stiffness, consistent mass (part of the
+// runtime: the nonlinear tier evaluates its elements at run time; fem.hpp).
 #include <Eigen/Dense>
 
 #include "hybridmodal/fem.hpp"
