@@ -34,6 +34,13 @@ struct SchurCache {
     Eigen::MatrixXd GbAinv;                ///< G_b A^-1 (r x Q)
     Eigen::LLT<Eigen::MatrixXd> Sbb{Eigen::MatrixXd(0, 0)};  ///< factor of S_bb (initialised: Body is copied)
     bool valid = false;
+    /// The nonlinear tier (BodyDesc::nonlinear): A = (1 + h alpha) I + (h beta + h^2) K_t(q0) (or
+    /// Newmark's) is dense and rebuilt every step from the tangent at the step's start; A^-1 is
+    /// applied through its Cholesky factor instead of Ainv.
+    bool dense = false;
+    Eigen::LLT<Eigen::MatrixXd> A{Eigen::MatrixXd(0, 0)};
+    Eigen::VectorXd elastic;               ///< reduced elastic force at q0 (Q) [N per unit q]
+    Eigen::MatrixXd Kt;                    ///< its tangent at q0 (Q x Q)
 };
 
 /// Floating frame of a free body: the body's rigid motion. World positions are

@@ -20,6 +20,11 @@
 // them on target while keeping the boundary rows (a Newton projection onto the
 // constraints), up to BodyDesc::max_constraint_iterations passes. The reported residual
 // is that reconstructed miss. Without warping the rows are exact: one pass, as before.
+//
+// The nonlinear tier (BodyDesc::nonlinear; warping off, so the rows are the linear ones): K q0
+// becomes the exact co-rotational elastic force -f_el(q0) of the region's tets and K the tangent
+// K_t(q0) (nonlinear_force.hpp), so A is dense: one linearly implicit step as the full-space
+// reference takes, A^-1 applied through its Cholesky factor, rebuilt every step.
 #include <Eigen/Dense>
 #include <Eigen/QR>
 #include <algorithm>
@@ -28,6 +33,7 @@
 
 #include "hybridmodal/warping.hpp"
 #include "runtime/body.hpp"
+#include "runtime/nonlinear_force.hpp"
 #include "runtime/rigid_kinematics.hpp"
 
 namespace hm::rt {
@@ -41,9 +47,45 @@ Coeffs coeffs(Integrator in, double h) {
     return in == Integrator::Newmark ? Coeffs{h / 2, 1.0} : Coeffs{h, 0.0};
 }
 
+// A^-1 X: the diagonal, or the nonlinear tier's dense factor.
+Eigen::MatrixXd ainv(const SchurCache& S, const Eigen::MatrixXd& X) {
+    if (S.dense) return S.A.solve(X);
+    return S.Ainv.asDiagonal() * X;
+}
+
+// The nonlinear tier: elastic force and tangent of every region at q0, A and its factor, and
+// the boundary Schur complement with it (every step: A depends on q0).
+Status ensure_dense(Body& b, double h) {
+    auto& S = b.schur;
+    const Model& m = *b.model;
+    const int Q = m.total_modes;
+    S.elastic.setZero(Q);
+    S.Kt.setZero(Q, Q);
+    Eigen::MatrixXd K;
+    for (const auto& R : m.regions) {
+        if (R.modes() == 0 || R.kind != RegionKind::Deformable) continue;
+        corotational_region(m, R, b.q.segment(R.offset, R.modes()), S.elastic.segment(R.offset, R.modes()), &K);
+        S.Kt.block(R.offset, R.offset, R.modes(), R.modes()) = K;
+    }
+    const double al = b.desc.alpha, be = b.desc.beta;
+    Eigen::MatrixXd A = b.desc.integrator == Integrator::Newmark ? Eigen::MatrixXd((h / 2 * be + h * h / 4) * S.Kt)
+                                                                 : Eigen::MatrixXd((h * be + h * h) * S.Kt);
+    A.diagonal().array() += b.desc.integrator == Integrator::Newmark ? 1 + h / 2 * al : 1 + h * al;
+    S.A.compute(A);
+    if (S.A.info() != Eigen::Success || !S.elastic.allFinite())
+        return Status::error("step: the nonlinear tier's system at this state is not positive definite or not finite "
+                             "(an element inverted past recovery?); state left unchanged");
+    S.dense = true;
+    S.GbAinv = ainv(S, m.boundary_G.transpose()).transpose();
+    if (m.boundary_rank > 0) S.Sbb.compute(S.GbAinv * m.boundary_G.transpose());
+    S.valid = false;  // rebuilt next step too
+    return Status::ok();
+}
+
 void ensure_schur(Body& b, double h) {
     auto& S = b.schur;
     const Model& m = *b.model;
+    S.dense = false;
     if (S.valid && S.h == h && S.alpha == b.desc.alpha && S.beta == b.desc.beta && S.integrator == b.desc.integrator)
         return;
     const int Q = m.total_modes;
@@ -133,7 +175,7 @@ Eigen::MatrixXd ainv_gt(const Body& b, const Eigen::Matrix3d& Iinv, const Eigen:
     const Model& m = *b.model;
     const int Q = m.total_modes, D = static_cast<int>(G.cols());
     Eigen::MatrixXd out(D, G.rows());
-    out.topRows(Q) = b.schur.Ainv.asDiagonal() * G.leftCols(Q).transpose();
+    out.topRows(Q) = ainv(b.schur, G.leftCols(Q).transpose());
     if (D > Q) {
         out.middleRows(Q, 3) = G.middleCols(Q, 3).transpose() / m.frame_mass;
         out.bottomRows(3) = Iinv * G.rightCols(3).transpose();
@@ -202,7 +244,11 @@ Status plan_step(Body& b, const std::vector<const Manip*>& manips, const Eigen::
     const Model& m = *b.model;
     const int Q = m.total_modes;
     const int D = Q + (b.floating ? 6 : 0);
-    ensure_schur(b, h);
+    if (b.desc.nonlinear) {
+        if (auto st = ensure_dense(b, h); !st) return st;
+    } else {
+        ensure_schur(b, h);
+    }
     const auto& S = b.schur;
     const Coeffs cf = coeffs(b.desc.integrator, h);
     const Eigen::Matrix3d Rt = b.desc.transform.linear();  // model -> world rotation
@@ -236,13 +282,22 @@ Status plan_step(Body& b, const std::vector<const Manip*>& manips, const Eigen::
     const Eigen::VectorXd& lam = S.lambda;
     const Eigen::VectorXd& C = S.damping;
     Eigen::VectorXd rhs;
-    if (b.desc.integrator == Integrator::Newmark) {
+    if (b.desc.nonlinear) {
+        // K q0 -> -f_el(q0), K v0 -> K_t v0, C v0 -> alpha v0 + beta K_t v0 (A from ensure_dense).
+        const Eigen::VectorXd Kv = S.Kt * b.v;
+        if (b.desc.integrator == Integrator::Newmark) {
+            const Eigen::VectorXd a0 = f + S.elastic - b.desc.alpha * b.v - b.desc.beta * Kv;
+            rhs = b.v + h / 2 * a0 + h / 2 * (f + S.elastic - h / 2 * Kv);
+        } else {
+            rhs = b.v + h * (f + S.elastic);
+        }
+    } else if (b.desc.integrator == Integrator::Newmark) {
         const Eigen::VectorXd a0 = f.array() - C.array() * b.v.array() - lam.array() * b.q.array();
         rhs = b.v + h / 2 * a0 + h / 2 * (f.array() - lam.array() * b.q.array() - h / 2 * lam.array() * b.v.array()).matrix();
     } else {
         rhs = b.v + h * (f.array() - lam.array() * b.q.array()).matrix();
     }
-    Eigen::VectorXd v1 = S.Ainv.asDiagonal() * rhs;  // unconstrained velocity
+    Eigen::VectorXd v1 = ainv(S, rhs);  // unconstrained velocity
 
     // Frame unknowns (model axes, at the start-of-step orientation): momentum balance
     // M V1 = M V0 + h F,  I w1 = I w0 + h tau  (world angular momentum L = R I w is the state).
@@ -310,7 +365,7 @@ Status plan_step(Body& b, const std::vector<const Manip*>& manips, const Eigen::
                 if (exact && rb > 0) {
                     Gb_e = m.boundary_G;
                     apply_N(b, Gb_e, N);
-                    GbAinv_e = Gb_e * S.Ainv.asDiagonal();
+                    GbAinv_e = ainv(S, Gb_e.transpose()).transpose();
                     Sbb_e.compute(GbAinv_e * Gb_e.transpose());
                     Gb = &Gb_e, GbAinv = &GbAinv_e, Sbb = &Sbb_e;
                 }
@@ -599,7 +654,7 @@ Eigen::MatrixXd constrained_response(const Body& b, const StepWork& w, const Eig
     Eigen::MatrixXd rb_rhs;  // G_b Z0
     if (rb > 0) rb_rhs = Gb * Z.topRows(Q);
     if (nm == 0) {
-        if (rb > 0) Z.topRows(Q) -= b.schur.Ainv.asDiagonal() * (Gb.transpose() * Sbb.solve(rb_rhs));
+        if (rb > 0) Z.topRows(Q) -= ainv(b.schur, Gb.transpose() * Sbb.solve(rb_rhs));
         return Z;
     }
     Eigen::MatrixXd Gm(3 * nm, D);
@@ -619,7 +674,7 @@ Eigen::MatrixXd constrained_response(const Body& b, const StepWork& w, const Eig
     Eigen::MatrixXd rm = Gm * Z;
     Eigen::MatrixXd X;  // S_bb^-1 S_bm
     if (rb > 0) {
-        const Eigen::MatrixXd Sbm = (own_b ? Eigen::MatrixXd(Gb * b.schur.Ainv.asDiagonal()) : b.schur.GbAinv) * Gm.leftCols(Q).transpose();
+        const Eigen::MatrixXd Sbm = (own_b ? Eigen::MatrixXd(ainv(b.schur, Gb.transpose()).transpose()) : b.schur.GbAinv) * Gm.leftCols(Q).transpose();
         X = Sbb.solve(Sbm);
         T -= Sbm.transpose() * X;
         rm -= X.transpose() * rb_rhs;
@@ -629,7 +684,7 @@ Eigen::MatrixXd constrained_response(const Body& b, const StepWork& w, const Eig
     cod.setThreshold(tmax > 1e-10 * scale && tmax > 0 ? std::max(1e-10, 1e-10 * scale / tmax) : 1.0);
     cod.compute(T);
     const Eigen::MatrixXd mu_m = cod.solve(rm);
-    if (rb > 0) Z.topRows(Q) -= b.schur.Ainv.asDiagonal() * (Gb.transpose() * (Sbb.solve(rb_rhs) - X * mu_m));
+    if (rb > 0) Z.topRows(Q) -= ainv(b.schur, Gb.transpose() * (Sbb.solve(rb_rhs) - X * mu_m));
     Z -= AGm * mu_m;
     return Z;
 }

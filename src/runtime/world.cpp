@@ -8,6 +8,7 @@
 #include "backend/cpu/worker_pool.hpp"
 #include "hybridmodal/cpu_backend.hpp"
 #include "hybridmodal/warping.hpp"
+#include "runtime/nonlinear_force.hpp"
 #include "runtime/contact_solve.hpp"
 #include "hybridmodal/world.hpp"
 #include "runtime/body.hpp"
@@ -176,6 +177,15 @@ Result<BodyId> World::create_body(ModelPtr model, const BodyDesc& desc) {
     if (!std::isfinite(desc.constraint_tolerance) || !(desc.constraint_tolerance > 0))
         return Result<BodyId>::failure("create_body: constraint_tolerance must be finite and > 0");
     if (auto st = check_movable(*model); !st) return Result<BodyId>::failure("create_body: " + st.message());
+    if (desc.nonlinear) {
+        if (desc.warping)
+            return Result<BodyId>::failure("create_body: nonlinear needs warping = false (the nonlinear tier's "
+                                           "kinematics are x = X + Phi q; its forces carry the rotations)");
+        for (const auto& R : model->regions)
+            if (R.kind == RegionKind::Rigid)
+                return Result<BodyId>::failure("create_body: nonlinear: the model has a rigid region ('" + R.name +
+                                               "'); rigid regions are not in the nonlinear tier yet (use warped)");
+    }
     rt::Body b;
     b.model = std::move(model);
     b.desc = desc;
@@ -251,6 +261,9 @@ Status World::set_transform(BodyId id, const Eigen::Isometry3d& T) {
 Status World::set_warping(BodyId id, bool on) {
     auto* b = impl_->get(id);
     if (!b) return Status::error("set_warping: " + bad_body(id));
+    if (on && b->desc.nonlinear)
+        return Status::error("set_warping: the body is in the nonlinear tier (its kinematics stay linear; the tier "
+                             "is chosen at create_body)");
     b->desc.warping = on;
     rt::wake(*b);
     return Status::ok();
@@ -710,8 +723,14 @@ Result<BodyStats> World::stats(BodyId id) const {
     s.projection_reused = b->last_reused;
     s.kinetic_energy = 0.5 * b->v.squaredNorm();
     if (b->floating) s.kinetic_energy += 0.5 * m.frame_mass * b->frame.V.squaredNorm() + 0.5 * b->frame.omega().dot(b->frame.L);
-    for (const auto& R : m.regions)
-        s.elastic_energy += 0.5 * (R.eigenvalues.array() * b->q.segment(R.offset, R.modes()).array().square()).sum();
+    for (const auto& R : m.regions) {
+        if (b->desc.nonlinear && R.kind == RegionKind::Deformable && R.modes() > 0) {
+            Eigen::VectorXd f(R.modes());  // the co-rotational energy of its tets
+            s.elastic_energy += rt::corotational_region(m, R, b->q.segment(R.offset, R.modes()), f, nullptr);
+        } else {
+            s.elastic_energy += 0.5 * (R.eigenvalues.array() * b->q.segment(R.offset, R.modes()).array().square()).sum();
+        }
+    }
     std::vector<double> cp;
     rt::copy_positions(*b, cp);
     auto X = [&](int copy) { return Eigen::Map<const Eigen::Vector3d>(&cp[3 * copy]); };
