@@ -9,6 +9,7 @@
 #include <cmath>
 
 #include "hybridmodal/reference.hpp"
+#include "runtime/cubature.hpp"
 #include "runtime/nonlinear_force.hpp"
 #include "test_util.hpp"
 
@@ -109,6 +110,7 @@ TEST_CASE("nonlinear tier: with every mode it is the full-space co-rotational re
     hm::World world(hm::WorldDesc{g, nullptr, 1, {}}), world_lin(hm::WorldDesc{g, nullptr, 1, {}});
     hm::BodyDesc nl, lin;
     nl.warping = false, nl.nonlinear = true, nl.alpha = alpha;
+    nl.cubature_tolerance = 0;  // every tet
     lin.warping = false, lin.alpha = alpha;
     auto bn = world.create_body(model, nl);
     auto bl = world_lin.create_body(model, lin);
@@ -168,4 +170,62 @@ TEST_CASE("nonlinear tier: refused with warping on, with rigid regions, and set_
     auto st = world.set_warping(*ok, true);
     CHECK_FALSE(st.is_ok());
     REQUIRE(world.step(0.01).is_ok());
+}
+
+TEST_CASE("nonlinear tier: a cubature of a few tets reproduces the region's forces on fresh poses and its motion") {
+    const auto mesh = hmtest::box_mesh(10, 2, 2, 1.0, 0.2, 0.2);
+    const auto model = soft_bar(12, false, mesh);
+    const auto& R = model->regions[0];
+    const int k = R.modes();
+    const auto cub = hm::rt::build_cubature(*model, 1e-2);
+    REQUIRE(cub.size() == 1);
+    const auto& S = cub[0].samples;
+    MESSAGE("cubature: " << S.size() << " of " << R.elements.size() << " tets, training error " << cub[0].training_error
+            << " over " << cub[0].poses << " poses");
+    CHECK(cub[0].training_error <= 1e-2);
+    CHECK(!S.empty());
+    CHECK(S.size() * 4 < R.elements.size());  // far fewer tets
+    for (const auto& [e, w] : S) CHECK(w > 0);
+    // Fresh poses (not the training ones): the sampled force against the whole region's.
+    auto rng = hmtest::rng("cubature poses");
+    std::normal_distribution<double> nd(0, 1);
+    double worst = 0;
+    for (int trial = 0; trial < 20; ++trial) {
+        Eigen::VectorXd q(k);
+        for (int j = 0; j < k; ++j) q[j] = nd(rng) / std::sqrt(R.eigenvalues[j]);
+        q *= (0.05 + 0.25 * (trial % 5) / 4.0) * model->bbox_diagonal / displacements(*model, q).cwiseAbs().maxCoeff();
+        Eigen::VectorXd f_all(k), f_cub(k);
+        hm::rt::corotational_region(*model, R, q, f_all, nullptr);
+        hm::rt::corotational_region(*model, R, q, f_cub, nullptr, &S);
+        worst = std::max(worst, (f_cub - f_all).norm() / f_all.norm());
+    }
+    MESSAGE("worst relative force error on 20 fresh poses: " << worst);
+    CHECK(worst < 0.05);
+    // The motion: the bar sagging under gravity, with the cubature and with every tet.
+    const Eigen::Vector3d g(0, -9.81, 0);
+    hm::World wa(hm::WorldDesc{g, nullptr, 1, {}}), wc(hm::WorldDesc{g, nullptr, 1, {}});
+    hm::BodyDesc all, sampled;
+    all.warping = sampled.warping = false;
+    all.nonlinear = sampled.nonlinear = true;
+    all.alpha = sampled.alpha = 2.0;
+    all.cubature_tolerance = 0;
+    auto ba = wa.create_body(model, all);
+    auto bc = wc.create_body(model, sampled);
+    REQUIRE(ba.is_ok());
+    REQUIRE(bc.is_ok());
+    double rms = 0, scale = 0;
+    Eigen::VectorXd qa, qc, v;
+    for (int s = 0; s < 100; ++s) {
+        REQUIRE(wa.step(0.01).is_ok());
+        REQUIRE(wc.step(0.01).is_ok());
+        REQUIRE(wa.get_state(*ba, qa, v).is_ok());
+        REQUIRE(wc.get_state(*bc, qc, v).is_ok());
+        const Eigen::VectorXd ua = displacements(*model, qa), uc = displacements(*model, qc);
+        rms = std::max(rms, std::sqrt((ua - uc).squaredNorm() / (ua.size() / 3)) / model->bbox_diagonal);
+        scale = std::max(scale, ua.cwiseAbs().maxCoeff() / model->bbox_diagonal);
+    }
+    MESSAGE("cubature vs every tet over 1 s: worst rms node difference " << rms << " of the diagonal (largest displacement "
+            << scale << ")");
+    CHECK(scale > 0.1);
+    CHECK(rms < 0.01);
 }

@@ -98,6 +98,11 @@ struct BodyDesc {
     /// tangent are the exact co-rotational ones of their tets at x = X + Phi q, projected on the
     /// basis (a model baked with modal derivatives spans large bending; docs/ACCURACY.md).
     bool nonlinear = false;
+    /// Nonlinear tier: the elastic forces are summed over a cubature, a few tets per region with
+    /// weights that reproduce the region's reduced forces on training poses to this relative
+    /// error (built once per model and tolerance by the world, at create_body; docs/ACCURACY.md).
+    /// 0: every tet (exact, the cost grows with the tet count). In [0, 1).
+    double cubature_tolerance = 1e-2;
     RigidKinematics rigid_kinematics = RigidKinematics::Exact;  ///< with warping on
     /// With warping on: how gravity and a free body's frame inertia reach the deformable
     /// modes (scene.hpp ForceProjection; Rotated is the modal-warping paper's form; point

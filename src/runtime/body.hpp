@@ -4,11 +4,13 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <map>
+#include <memory>
 #include <optional>
 #include <vector>
 
 #include "hybridmodal/world.hpp"
 #include "runtime/contact_broadphase.hpp"
+#include "runtime/cubature.hpp"
 #include "runtime/rigid_kinematics.hpp"
 
 namespace hm::rt {
@@ -103,6 +105,8 @@ struct Body {
     double still_time = 0;                ///< how long it has been at rest [s]
     Eigen::AlignedBox3d contact_box;      ///< world box of its contact samples over its last awake step
     SchurCache schur;
+    /// Nonlinear tier: the cubature per region (null: every tet; BodyDesc::cubature_tolerance).
+    std::shared_ptr<const std::vector<RegionCubature>> cubature;
     /// Rigid regions with reduced coordinates (exact rigid kinematics; rigid_kinematics.hpp).
     std::vector<RigidMap> rigid;
     /// The warped projection of `field` at `q` handed over by the last reconstruction

@@ -12,8 +12,42 @@
 
 namespace hm::rt {
 
+namespace {
+
+// F, its polar rotation, H = R^T F - I and the stress sigma(H) of element e at q.
+struct ElementState {
+    Eigen::Matrix3d F, R, sigma;
+    double energy = 0;  // V (mu |sym H|^2 + lambda/2 tr(H)^2) [J]
+};
+
+ElementState element_state(const Model& m, const RegionModel& Rg, const TetElement& e, const Eigen::Ref<const Eigen::VectorXd>& q) {
+    ElementState s;
+    s.F.setZero();
+    for (int a = 0; a < 4; ++a) {
+        const int l = e.local[a];
+        const Eigen::Vector3d x = m.rest_positions[Rg.nodes[l]] + Rg.phi.middleRows(3 * l, 3) * q;
+        s.F += x * e.g.row(a);
+    }
+    s.R = fem::polar_rotation(s.F);
+    const Eigen::Matrix3d H = s.R.transpose() * s.F - Eigen::Matrix3d::Identity();
+    const Eigen::Matrix3d Hs = 0.5 * (H + H.transpose());
+    const double tr = H.trace();
+    s.sigma = 2 * e.mu * Hs + e.lambda * tr * Eigen::Matrix3d::Identity();
+    s.energy = e.volume * (e.mu * Hs.squaredNorm() + 0.5 * e.lambda * tr * tr);
+    return s;
+}
+
+}  // namespace
+
+void add_element_force(const Model& m, const RegionModel& R, const TetElement& e, const Eigen::Ref<const Eigen::VectorXd>& q,
+                       double w, Eigen::Ref<Eigen::VectorXd> f) {
+    const ElementState s = element_state(m, R, e, q);
+    const Eigen::Matrix3d RS = w * e.volume * s.R * s.sigma;
+    for (int a = 0; a < 4; ++a) f.noalias() -= R.phi.middleRows(3 * e.local[a], 3).transpose() * (RS * e.g.row(a).transpose());
+}
+
 double corotational_region(const Model& m, const RegionModel& R, const Eigen::Ref<const Eigen::VectorXd>& q,
-                           Eigen::Ref<Eigen::VectorXd> f, Eigen::MatrixXd* K) {
+                           Eigen::Ref<Eigen::VectorXd> f, Eigen::MatrixXd* K, const ElementSamples* samples) {
     const int k = R.modes();
     f.setZero();
     if (K) K->setZero(k, k);
@@ -21,33 +55,23 @@ double corotational_region(const Model& m, const RegionModel& R, const Eigen::Re
     if (k == 0) return 0;
     Eigen::Matrix<double, 3, Eigen::Dynamic> P[4], T[4];
     for (int a = 0; a < 4; ++a) P[a].resize(3, k), T[a].resize(3, k);
-    for (const TetElement& e : R.elements) {
-        Eigen::Matrix3d F = Eigen::Matrix3d::Zero();
-        for (int a = 0; a < 4; ++a) {
-            const int l = e.local[a];
-            const Eigen::Vector3d x = m.rest_positions[R.nodes[l]] + R.phi.middleRows(3 * l, 3) * q;
-            F += x * e.g.row(a);
-        }
-        const Eigen::Matrix3d Rot = fem::polar_rotation(F);
-        const Eigen::Matrix3d H = Rot.transpose() * F - Eigen::Matrix3d::Identity();
-        const Eigen::Matrix3d Hs = 0.5 * (H + H.transpose());
-        const double tr = H.trace();
-        const Eigen::Matrix3d sigma = 2 * e.mu * Hs + e.lambda * tr * Eigen::Matrix3d::Identity();
-        energy += e.volume * (e.mu * Hs.squaredNorm() + 0.5 * e.lambda * tr * tr);
-        const Eigen::Matrix3d RS = e.volume * Rot * sigma;
-        for (int a = 0; a < 4; ++a) {
-            const int l = e.local[a];
-            f.noalias() -= R.phi.middleRows(3 * l, 3).transpose() * (RS * e.g.row(a).transpose());
-        }
+    const size_t n = samples ? samples->size() : R.elements.size();
+    for (size_t i = 0; i < n; ++i) {
+        const TetElement& e = R.elements[samples ? static_cast<size_t>((*samples)[i].first) : i];
+        const double w = samples ? (*samples)[i].second : 1.0;
+        const ElementState s = element_state(m, R, e, q);
+        energy += w * s.energy;
+        const Eigen::Matrix3d RS = w * e.volume * s.R * s.sigma;
+        for (int a = 0; a < 4; ++a) f.noalias() -= R.phi.middleRows(3 * e.local[a], 3).transpose() * (RS * e.g.row(a).transpose());
         if (!K) continue;
         // Columns j: y_b = (R^T Phi_b) e_j, H_j = sum_b y_b g_b^T, (K_e y)_a = V sigma(H_j) g_a,
-        // then K += sum_a (R^T Phi_a)^T (K_e y)_a.
-        for (int a = 0; a < 4; ++a) P[a].noalias() = Rot.transpose() * R.phi.middleRows(3 * e.local[a], 3);
+        // then K += w sum_a (R^T Phi_a)^T (K_e y)_a.
+        for (int a = 0; a < 4; ++a) P[a].noalias() = s.R.transpose() * R.phi.middleRows(3 * e.local[a], 3);
+        const double wv = w * e.volume;
         for (int j = 0; j < k; ++j) {
             Eigen::Matrix3d Hj = Eigen::Matrix3d::Zero();
             for (int b = 0; b < 4; ++b) Hj += P[b].col(j) * e.g.row(b);
-            const Eigen::Matrix3d sj =
-                e.volume * (e.mu * (Hj + Hj.transpose()) + e.lambda * Hj.trace() * Eigen::Matrix3d::Identity());
+            const Eigen::Matrix3d sj = wv * (e.mu * (Hj + Hj.transpose()) + e.lambda * Hj.trace() * Eigen::Matrix3d::Identity());
             for (int a = 0; a < 4; ++a) T[a].col(j) = sj * e.g.row(a).transpose();
         }
         for (int a = 0; a < 4; ++a) K->noalias() += P[a].transpose() * T[a];

@@ -64,7 +64,9 @@ Status ensure_dense(Body& b, double h) {
     Eigen::MatrixXd K;
     for (const auto& R : m.regions) {
         if (R.modes() == 0 || R.kind != RegionKind::Deformable) continue;
-        corotational_region(m, R, b.q.segment(R.offset, R.modes()), S.elastic.segment(R.offset, R.modes()), &K);
+        const size_t r = static_cast<size_t>(&R - m.regions.data());
+        const ElementSamples* samples = b.cubature && !(*b.cubature)[r].samples.empty() ? &(*b.cubature)[r].samples : nullptr;
+        corotational_region(m, R, b.q.segment(R.offset, R.modes()), S.elastic.segment(R.offset, R.modes()), &K, samples);
         S.Kt.block(R.offset, R.offset, R.modes(), R.modes()) = K;
     }
     const double al = b.desc.alpha, be = b.desc.beta;

@@ -30,6 +30,13 @@ struct World::Impl {
     std::vector<uint32_t> free_bodies;
     std::vector<ConstraintSlot> constraints;
     std::vector<uint32_t> free_constraints;
+    /// Nonlinear tier: cubatures built so far, per (model, tolerance); shared by the bodies.
+    struct CubatureEntry {
+        std::weak_ptr<const Model> model;
+        double tolerance = 0;
+        std::shared_ptr<const std::vector<rt::RegionCubature>> cubature;
+    };
+    std::vector<CubatureEntry> cubatures;
     struct ColliderSlot {
         std::optional<Collider> c;
         uint32_t generation = 1;
@@ -185,6 +192,9 @@ Result<BodyId> World::create_body(ModelPtr model, const BodyDesc& desc) {
             if (R.kind == RegionKind::Rigid)
                 return Result<BodyId>::failure("create_body: nonlinear: the model has a rigid region ('" + R.name +
                                                "'); rigid regions are not in the nonlinear tier yet (use warped)");
+        if (!std::isfinite(desc.cubature_tolerance) || desc.cubature_tolerance < 0 || desc.cubature_tolerance >= 1)
+            return Result<BodyId>::failure("create_body: cubature_tolerance must be in [0, 1) (got " +
+                                           std::to_string(desc.cubature_tolerance) + ")");
     }
     rt::Body b;
     b.model = std::move(model);
@@ -194,6 +204,16 @@ Result<BodyId> World::create_body(ModelPtr model, const BodyDesc& desc) {
     if (!desc.linear_velocity.allFinite() || !desc.angular_velocity.allFinite())
         return Result<BodyId>::failure("create_body: non-finite initial velocity");
     b.floating = b.model->floating;
+    if (desc.nonlinear && desc.cubature_tolerance > 0) {
+        auto& cache = impl_->cubatures;
+        std::erase_if(cache, [](const Impl::CubatureEntry& e) { return e.model.expired(); });
+        for (const auto& e : cache)
+            if (e.model.lock() == b.model && e.tolerance == desc.cubature_tolerance) b.cubature = e.cubature;
+        if (!b.cubature) {
+            b.cubature = std::make_shared<const std::vector<rt::RegionCubature>>(rt::build_cubature(*b.model, desc.cubature_tolerance));
+            cache.push_back({b.model, desc.cubature_tolerance, b.cubature});
+        }
+    }
     auto rigid = rt::build_rigid_maps(*b.model);
     if (!rigid) return Result<BodyId>::failure("create_body: " + rigid.status().message());
     b.rigid = std::move(*rigid);
@@ -725,8 +745,11 @@ Result<BodyStats> World::stats(BodyId id) const {
     if (b->floating) s.kinetic_energy += 0.5 * m.frame_mass * b->frame.V.squaredNorm() + 0.5 * b->frame.omega().dot(b->frame.L);
     for (const auto& R : m.regions) {
         if (b->desc.nonlinear && R.kind == RegionKind::Deformable && R.modes() > 0) {
-            Eigen::VectorXd f(R.modes());  // the co-rotational energy of its tets
-            s.elastic_energy += rt::corotational_region(m, R, b->q.segment(R.offset, R.modes()), f, nullptr);
+            Eigen::VectorXd f(R.modes());  // the co-rotational energy of its tets (or its cubature's)
+            const size_t r = static_cast<size_t>(&R - m.regions.data());
+            const rt::ElementSamples* samples =
+                b->cubature && !(*b->cubature)[r].samples.empty() ? &(*b->cubature)[r].samples : nullptr;
+            s.elastic_energy += rt::corotational_region(m, R, b->q.segment(R.offset, R.modes()), f, nullptr, samples);
         } else {
             s.elastic_energy += 0.5 * (R.eigenvalues.array() * b->q.segment(R.offset, R.modes()).array().square()).sum();
         }
