@@ -8,6 +8,7 @@
 #include <set>
 
 #include "bake/bake_internal.hpp"
+#include "bake/modal_derivatives.hpp"
 #include "hybridmodal/bake.hpp"
 #include "hybridmodal/fem.hpp"
 
@@ -103,7 +104,7 @@ RigidNeighbours rigid_neighbours(const Model& model, const SceneDesc& scene) {
 
 void bake_region(const Model& model, RegionModel& R, const SceneDesc& scene, const RegionDesc& desc,
                  const RigidNeighbours& rigid_nb, const std::vector<uint8_t>& anchored_global, bool lumped,
-                 BakeInfo& info, double& t_asm, double& t_eig, double& t_psi) {
+                 BakeInfo& info, double& t_asm, double& t_eig, double& t_psi, double& t_md, int& md_columns) {
     const std::string where = "region '" + R.name + "'";
     // Local sub-mesh.
     std::map<int32_t, int32_t> g2l;
@@ -228,6 +229,44 @@ void bake_region(const Model& model, RegionModel& R, const SceneDesc& scene, con
             }
         }
     }
+    // Modal derivatives (modal_derivatives.cpp) of the first md vibration modes (not the
+    // attachment-enriched columns): appended, then the whole elastic span re-diagonalised.
+    // Default (-1): 0, or with the scene's deformation "nonlinear" 9, capped so the basis fits the
+    // free DOFs. Skipped with "all" modes (nothing to add).
+    const int nvib = static_cast<int>(em->phi.cols());
+    const int64_t base = rcols + static_cast<int64_t>(lambda.size());
+    auto fits = [&](int64_t m) { return base + m * (m + 1) / 2 <= nf; };
+    int md = desc.modal_derivatives;
+    if (md < 0) {
+        md = scene.simulation.nonlinear && !desc.all_modes ? std::min(9, nvib) : 0;
+        while (md > 0 && !fits(md)) --md;
+    } else if (desc.all_modes) {
+        md = 0;
+    } else if (md > nvib) {
+        throw BakeError{where + ": modal_derivatives " + std::to_string(md) + " asked but the region keeps only " +
+                        std::to_string(nvib) + " vibration modes (modes " + std::to_string(k) + ", " +
+                        std::to_string(rcols) + " of them rigid)"};
+    } else if (!fits(md)) {
+        throw BakeError{where + ": modal_derivatives " + std::to_string(md) + " would add " +
+                        std::to_string(int64_t(md) * (md + 1) / 2) + " vectors to " + std::to_string(base) +
+                        " but the region has only " + std::to_string(nf) + " free DOFs"};
+    }
+    if (md > 0) {
+        const auto t_md0 = Clock::now();
+        auto D = baking::modal_derivatives(A.K, A.M, rigidPhi, X, lt, R.material.E, R.material.nu, R.anchored,
+                                           S * em->phi.leftCols(md), em->lambda[0]);
+        if (!D) throw BakeError{where + ": " + D.message()};
+        int dropped = 0;
+        auto en = baking::append_and_rediagonalise(A.K, A.M, rigidPhi, elastic, *D, &dropped);
+        if (!en) throw BakeError{where + ": " + en.message()};
+        elastic = std::move(en->phi);
+        lambda = std::move(en->lambda);
+        if (dropped > 0)
+            info.warnings.push_back(where + ": " + std::to_string(dropped) + " of " + std::to_string(D->cols()) +
+                                    " modal derivatives dropped (numerically in the span of the others)");
+        md_columns += static_cast<int>(D->cols()) - dropped;
+        t_md += seconds_since(t_md0);
+    }
     const int kt = rcols + static_cast<int>(lambda.size());
     R.phi.setZero(3 * n, kt);
     R.phi.leftCols(rcols) = rigidPhi;
@@ -266,6 +305,9 @@ Model bake_impl(const TetMesh& mesh, const SurfaceMesh* surface, const SceneDesc
             throw BakeError{src + ": region '" + r.name + "': invalid material '" + r.material + "'"};
         if (r.kind == RegionKind::Deformable && !r.all_modes && r.modes <= 0)
             throw BakeError{src + ": region '" + r.name + "': modes must be positive"};
+        if (r.kind == RegionKind::Deformable && r.modal_derivatives < -1)
+            throw BakeError{src + ": region '" + r.name + "': modal_derivatives must be >= 0 (or -1, the default), got " +
+                            std::to_string(r.modal_derivatives)};
     }
     Model model;
     model.rest_positions = mesh.nodes;
@@ -295,12 +337,13 @@ Model bake_impl(const TetMesh& mesh, const SurfaceMesh* surface, const SceneDesc
         if (R.tets.empty()) throw BakeError{src + ": region '" + R.name + "' selects no tets"};
     const double t_regions = seconds_since(t0);
 
-    double t_asm = 0, t_eig = 0, t_psi = 0;
+    double t_asm = 0, t_eig = 0, t_psi = 0, t_md = 0;
+    int md_columns = 0;  // modal derivatives kept, all regions
     const RigidNeighbours rigid_nb = rigid_neighbours(model, scene);
     for (size_t r = 0; r < model.regions.size(); ++r) {
         progress("region " + model.regions[r].name, static_cast<double>(r) / model.regions.size());
         bake_region(model, model.regions[r], scene, scene.regions[r], rigid_nb, anchored, scene.lumped_mass,
-                    model.info, t_asm, t_eig, t_psi);
+                    model.info, t_asm, t_eig, t_psi, t_md, md_columns);
     }
 
     // Interfaces: every pair of regions that shares nodes.
@@ -459,6 +502,8 @@ Model bake_impl(const TetMesh& mesh, const SurfaceMesh* surface, const SceneDesc
                                       " free reduced DOFs: lower interface.max_constrained_nodes or keep more modes");
     model.info.stage_seconds = {{"regions", t_regions}, {"assembly", t_asm}, {"eigensolve", t_eig},
                                 {"psi", t_psi},         {"interfaces", t_iface}, {"embedding", t_embed}};
+    // Only when some region has them (models without keep their stage list); part of "eigensolve".
+    if (md_columns > 0) model.info.stage_seconds.emplace_back("modal_derivatives", t_md);
     model.info.total_seconds = seconds_since(t_start);
     progress("done", 1.0);
     return model;

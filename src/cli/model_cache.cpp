@@ -74,7 +74,11 @@ Result<std::string> bake_cache_key(const SceneDesc& s) {
         f.add(int64_t(r.kind)), f.add(int64_t(r.modes)), f.add(int64_t(r.all_modes));
         f.add(int64_t(r.select.type)), f.add(int64_t(r.select.attribute));
         for (int a = 0; a < 3; ++a) f.add(r.select.box.lo[a]), f.add(r.select.box.hi[a]);
+        // only when set, so the keys of scenes without it stay as they were
+        if (r.modal_derivatives != -1) f.add(std::string("modal_derivatives")), f.add(int64_t(r.modal_derivatives));
     }
+    // the default modal derivatives depend on it (RegionDesc::modal_derivatives)
+    if (s.simulation.nonlinear) f.add(std::string("nonlinear"));
     for (const auto& b : s.anchors)
         for (int a = 0; a < 3; ++a) f.add(b.lo[a]), f.add(b.hi[a]);
     f.add(int64_t(s.max_constrained_nodes));
