@@ -3,8 +3,8 @@
 // checked against central second differences of the reference's co-rotational force
 // (CorotationalFem::elastic_force); (b) the baked basis is M-orthonormal with a diagonal rest
 // stiffness, spans the derivatives, keeps the vibration modes' eigenvalues, the rigid modes and
-// the anchors; (c) a model with derivatives runs in the linear and warped tiers (and is what
-// the nonlinear tier needs).
+// the anchors; (c) a model with derivatives runs in the linear and warped tiers; (d) the scene
+// keys "simulation.deformation" and "regions[].modal_derivatives".
 #include <doctest/doctest.h>
 
 #include <Eigen/Dense>
@@ -387,4 +387,70 @@ TEST_CASE("modal derivatives: an enriched model runs in the linear, warped and n
     // 8 modes 2.86 %, 18 modes 2.82 %), 8 modes + 10 derivatives 0.0037 %, 8 + 36 0.00029 %.
     CHECK(n8d.first < 0.1 * n8.first);
     CHECK(n8d.first < 0.1 * n18.first);
+}
+
+TEST_CASE("scene: \"deformation\" and \"modal_derivatives\" parse; bad values and disagreement with \"warping\" are refused with the path") {
+    auto scene = [](const std::string& sim, const std::string& region_extra) {
+        return std::string(R"({"mesh": "bar.node", "materials": {"rubber": {"E": 1e6, "nu": 0.45, "rho": 1100},
+                               "bone": {"rho": 2000}},
+                               "regions": [{"name": "bar", "kind": "deformable", "material": "rubber")") +
+               region_extra + R"(}, {"name": "b", "kind": "rigid", "material": "bone", "select": {"attribute": 3}}],
+                               "simulation": {)" +
+               sim + "}}";
+    };
+    auto parse = [](const std::string& text) { return hm::parse_scene(text, "/base", "scene.json"); };
+    struct Tier {
+        const char* json;
+        bool warping, nonlinear;
+    };
+    for (const Tier& t : {Tier{R"("deformation": "linear")", false, false}, Tier{R"("deformation": "warped")", true, false},
+                          Tier{R"("deformation": "nonlinear")", false, true}, Tier{R"("warping": false)", false, false},
+                          Tier{R"("warping": true)", true, false}, Tier{"", true, false},
+                          Tier{R"("deformation": "nonlinear", "warping": false)", false, true},
+                          Tier{R"("deformation": "linear", "warping": false)", false, false},
+                          Tier{R"("deformation": "warped", "warping": true)", true, false}}) {
+        CAPTURE(t.json);
+        const auto r = parse(scene(t.json, ""));
+        REQUIRE_MESSAGE(r.is_ok(), r.message());
+        CHECK(r->simulation.warping == t.warping);
+        CHECK(r->simulation.nonlinear == t.nonlinear);
+        CHECK(r->regions[0].modal_derivatives == -1);
+        // the body gets both
+        hm::Model m;
+        const hm::BodyDesc bd = hm::body_desc(r->simulation, r->initial, m);
+        CHECK(bd.warping == t.warping);
+        CHECK(bd.nonlinear == t.nonlinear);
+    }
+    auto expect_error = [&](const std::string& text, const std::vector<std::string>& parts) {
+        const auto r = parse(text);
+        REQUIRE_MESSAGE(!r.is_ok(), "parsed but expected an error with " << parts.front());
+        for (const auto& p : parts) CHECK_MESSAGE(r.message().find(p) != std::string::npos, r.message() << " lacks " << p);
+        CHECK(r.message().find('\n') == std::string::npos);
+    };
+    expect_error(scene(R"("deformation": "linear", "warping": true)", ""),
+                 {"scene.json: simulation.warping: disagrees with simulation.deformation", "'linear'"});
+    expect_error(scene(R"("deformation": "nonlinear", "warping": true)", ""), {"simulation.warping: disagrees"});
+    expect_error(scene(R"("warping": false, "deformation": "warped")", ""), {"simulation.warping: disagrees", "'warped'"});
+    expect_error(scene(R"("deformation": "plastic")", ""),
+                 {"simulation.deformation: expected \"linear\" or \"warped\" or \"nonlinear\", got 'plastic'"});
+    expect_error(scene(R"("deformation": true)", ""), {"simulation.deformation"});
+
+    auto md = parse(scene("", R"(, "modal_derivatives": 9)"));
+    REQUIRE_MESSAGE(md.is_ok(), md.message());
+    CHECK(md->regions[0].modal_derivatives == 9);
+    CHECK(md->regions[1].modal_derivatives == -1);
+    md = parse(scene("", R"(, "modal_derivatives": 0)"));
+    REQUIRE(md.is_ok());
+    CHECK(md->regions[0].modal_derivatives == 0);
+    md = parse(scene("", R"(, "modal_derivatives": 4.0)"));
+    REQUIRE(md.is_ok());
+    CHECK(md->regions[0].modal_derivatives == 4);
+    expect_error(scene("", R"(, "modal_derivatives": -1)"), {"regions[0].modal_derivatives: must be in [0, "});
+    expect_error(scene("", R"(, "modal_derivatives": 2.5)"), {"regions[0].modal_derivatives: expected an integer"});
+    expect_error(scene("", R"(, "modal_derivatives": "9")"), {"regions[0].modal_derivatives", "integer"});
+    expect_error(scene("", R"(, "modal_derivatives": 1e12)"), {"regions[0].modal_derivatives: must be in"});
+    // a rigid region has none
+    const std::string rigid_md = R"({"mesh": "bar.node", "materials": {"bone": {"rho": 2000}},
+        "regions": [{"name": "b", "kind": "rigid", "material": "bone", "modal_derivatives": 3}]})";
+    expect_error(rigid_md, {"regions[0].modal_derivatives: a rigid region has no modal derivatives"});
 }

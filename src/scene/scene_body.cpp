@@ -13,6 +13,7 @@ BodyDesc body_desc(const SimulationDesc& sim, const InitialState& in, const Mode
     bd.alpha = sim.alpha;
     bd.beta = sim.beta;
     bd.warping = sim.warping;
+    bd.nonlinear = sim.nonlinear;
     bd.rigid_kinematics = sim.rigid_kinematics;
     bd.force_projection = sim.force_projection;
     bd.contact_samples = sim.contact_samples;

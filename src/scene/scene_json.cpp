@@ -139,7 +139,7 @@ std::vector<RegionDesc> parse_regions(const Value& v, const std::map<std::string
     std::vector<RegionDesc> out;
     std::map<std::string, std::string> names;  // name -> path of the region that has it
     for (const Value& rv : array(v, 1)) {
-        const Obj o(rv, {"name", "kind", "material", "modes", "select"}, "a region");
+        const Obj o(rv, {"name", "kind", "material", "modes", "modal_derivatives", "select"}, "a region");
         RegionDesc r;
         const Value name = o.need("name");
         r.name = nonempty_string(name);
@@ -165,6 +165,11 @@ std::vector<RegionDesc> parse_regions(const Value& v, const std::map<std::string
                 r.modes = integer(*modes, 1, kIntMax);
             }
         }
+        if (const auto md = o.get("modal_derivatives")) {
+            if (r.kind == RegionKind::Rigid) fail(md->path, "a rigid region has no modal derivatives");
+            if (!(*md)->is_number()) wrong_type(*md, "an integer >= 0");
+            r.modal_derivatives = integer(*md, 0, kIntMax);
+        }
         if (const auto sel = o.get("select")) r.select = parse_select(*sel);
         out.push_back(std::move(r));
     }
@@ -172,7 +177,7 @@ std::vector<RegionDesc> parse_regions(const Value& v, const std::map<std::string
 }
 
 SimulationDesc parse_simulation(const Value& v) {
-    const Obj o(v, {"dt", "integrator", "damping", "gravity", "warping", "rigid_kinematics",
+    const Obj o(v, {"dt", "integrator", "damping", "gravity", "warping", "deformation", "rigid_kinematics",
                     "contact_samples", "force_projection"},
                 "simulation settings");
     SimulationDesc s;
@@ -187,6 +192,17 @@ SimulationDesc parse_simulation(const Value& v) {
     }
     if (const auto g = o.get("gravity")) s.gravity = vec3(*g);
     if (const auto w = o.get("warping")) s.warping = boolean(*w);
+    // "deformation": "linear" | "warped" | "nonlinear" -> (warping, nonlinear); "warping" alone
+    // keeps its meaning (false: linear); both given must agree.
+    if (const auto d = o.get("deformation")) {
+        const size_t tier = choice(*d, {"linear", "warped", "nonlinear"});
+        const bool warp = tier == 1;
+        if (const auto w = o.get("warping"); w && s.warping != warp)
+            fail(w->path, std::string("disagrees with ") + d->path + " = " + squote(string(*d)) + " (which means warping " +
+                              (warp ? "true" : "false") + "); give one of them");
+        s.warping = warp;
+        s.nonlinear = tier == 2;
+    }
     if (const auto c = o.get("contact_samples"))
         s.contact_samples = choice(*c, {"tet_boundary", "render_surface"}) == 0 ? ContactSamples::TetBoundary
                                                                                  : ContactSamples::RenderSurface;
