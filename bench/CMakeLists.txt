@@ -1,6 +1,6 @@
 # Benchmark programs (docs/PERF.md, docs/BEAM.md, docs/ACCURACY.md). Not installed, not run by ctest
 # (except bench_soak's bounded form).
-foreach(hm_bench bench_bake bench_runtime bench_beam bench_accuracy bench_contact bench_nonlinear_route)
+foreach(hm_bench bench_bake bench_runtime bench_beam bench_accuracy bench_contact bench_nonlinear_route bench_tiers)
   add_executable(${hm_bench} ${hm_bench}.cpp)
   target_compile_options(${hm_bench} PRIVATE ${HM_WARNINGS})
   target_link_libraries(${hm_bench} PRIVATE hybridmodal)

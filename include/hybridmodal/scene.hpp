@@ -98,6 +98,9 @@ struct SimulationDesc {
     /// "deformation": "linear" (warping false), "warped" (the paper, default) or "nonlinear":
     /// exact co-rotational elastic forces in the basis, x = X + Phi q (warping false; docs/ACCURACY.md).
     bool nonlinear = false;
+    /// "cubature": the nonlinear tier's cubature tolerance (BodyDesc::cubature_tolerance; 0 =
+    /// every tet), in [0, 1).
+    double cubature_tolerance = 1e-2;
     RigidKinematics rigid_kinematics = RigidKinematics::Exact;  ///< "rigid_kinematics": "exact" | "warped"
     ForceProjection force_projection = ForceProjection::Consistent;  ///< "force_projection": "consistent" | "rotated"
     ContactSamples contact_samples = ContactSamples::TetBoundary;  ///< "contact_samples"

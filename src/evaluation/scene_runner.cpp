@@ -93,7 +93,8 @@ SceneCase SceneCase::from_memory(SceneDesc scene, TetMesh mesh, std::string name
 
 std::string Knobs::bake_key() const {
     std::ostringstream s;
-    s << "m" << modes << "/c" << constrained_cap << "/l" << (lumped ? (*lumped ? 1 : 0) : -1);
+    s << "m" << modes << "/c" << constrained_cap << "/l" << (lumped ? (*lumped ? 1 : 0) : -1) << "/n"
+      << (nonlinear ? (*nonlinear ? 1 : 0) : -1);
     return s.str();
 }
 
@@ -122,6 +123,10 @@ SceneDesc apply_knobs(const SceneDesc& scene, const Knobs& k, const Model* base)
     if (k.lumped) s.lumped_mass = *k.lumped;
     if (k.integrator) s.simulation.integrator = *k.integrator;
     if (k.warping) s.simulation.warping = *k.warping;
+    if (k.nonlinear) {
+        s.simulation.nonlinear = *k.nonlinear;
+        if (*k.nonlinear) s.simulation.warping = false;
+    }
     if (k.rigid_kinematics) s.simulation.rigid_kinematics = *k.rigid_kinematics;
     return s;
 }

@@ -53,30 +53,46 @@ double corotational_region(const Model& m, const RegionModel& R, const Eigen::Re
     if (K) K->setZero(k, k);
     double energy = 0;
     if (k == 0) return 0;
-    Eigen::Matrix<double, 3, Eigen::Dynamic> P[4], T[4];
-    for (int a = 0; a < 4; ++a) P[a].resize(3, k), T[a].resize(3, k);
     const size_t n = samples ? samples->size() : R.elements.size();
+    // The tangent as one symmetric product K = S^T S. Per element, y^T (R K_e R^T) y = 2 V (mu
+    // eps:eps + lambda/2 tr(eps)^2) with eps = sym(sum_b (R^T y_b) g_b^T): a sum of six squares
+    // of linear forms in eps (the deviatoric diagonal in an orthonormal pair, the trace, the
+    // three shears), so each element adds 6 rows of sqrt(w) times those forms applied to the
+    // columns of Phi (half the rows of R^T Phi_a, a quarter of the flops of P^T K_e P).
+    Eigen::MatrixXd S;
+    if (K) S.resize(6 * static_cast<Eigen::Index>(n), k);
+    const double r2 = std::sqrt(0.5), r6 = std::sqrt(1.0 / 6.0), r3 = std::sqrt(1.0 / 3.0);
+    Eigen::Matrix<double, 3, Eigen::Dynamic> P[4];
+    for (auto& p : P) p.resize(3, k);
     for (size_t i = 0; i < n; ++i) {
         const TetElement& e = R.elements[samples ? static_cast<size_t>((*samples)[i].first) : i];
         const double w = samples ? (*samples)[i].second : 1.0;
-        const ElementState s = element_state(m, R, e, q);
-        energy += w * s.energy;
-        const Eigen::Matrix3d RS = w * e.volume * s.R * s.sigma;
+        const ElementState st = element_state(m, R, e, q);
+        energy += w * st.energy;
+        const Eigen::Matrix3d RS = w * e.volume * st.R * st.sigma;
         for (int a = 0; a < 4; ++a) f.noalias() -= R.phi.middleRows(3 * e.local[a], 3).transpose() * (RS * e.g.row(a).transpose());
         if (!K) continue;
-        // Columns j: y_b = (R^T Phi_b) e_j, H_j = sum_b y_b g_b^T, (K_e y)_a = V sigma(H_j) g_a,
-        // then K += w sum_a (R^T Phi_a)^T (K_e y)_a.
-        for (int a = 0; a < 4; ++a) P[a].noalias() = s.R.transpose() * R.phi.middleRows(3 * e.local[a], 3);
-        const double wv = w * e.volume;
+        for (int a = 0; a < 4; ++a) P[a].noalias() = st.R.transpose() * R.phi.middleRows(3 * e.local[a], 3);
+        const double c = std::sqrt(2 * w * e.volume);
+        const double sd = c * std::sqrt(e.mu), st3 = c * std::sqrt(e.mu + 1.5 * e.lambda), ss = c * std::sqrt(2 * e.mu);
+        const auto r0 = 6 * static_cast<Eigen::Index>(i);
         for (int j = 0; j < k; ++j) {
-            Eigen::Matrix3d Hj = Eigen::Matrix3d::Zero();
-            for (int b = 0; b < 4; ++b) Hj += P[b].col(j) * e.g.row(b);
-            const Eigen::Matrix3d sj = wv * (e.mu * (Hj + Hj.transpose()) + e.lambda * Hj.trace() * Eigen::Matrix3d::Identity());
-            for (int a = 0; a < 4; ++a) T[a].col(j) = sj * e.g.row(a).transpose();
+            Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
+            for (int b = 0; b < 4; ++b) H.noalias() += P[b].col(j) * e.g.row(b);
+            const double xx = H(0, 0), yy = H(1, 1), zz = H(2, 2);
+            S(r0, j) = sd * r2 * (xx - yy);
+            S(r0 + 1, j) = sd * r6 * (xx + yy - 2 * zz);
+            S(r0 + 2, j) = st3 * r3 * (xx + yy + zz);
+            S(r0 + 3, j) = ss * 0.5 * (H(0, 1) + H(1, 0));
+            S(r0 + 4, j) = ss * 0.5 * (H(1, 2) + H(2, 1));
+            S(r0 + 5, j) = ss * 0.5 * (H(0, 2) + H(2, 0));
         }
-        for (int a = 0; a < 4; ++a) K->noalias() += P[a].transpose() * T[a];
     }
-    if (K) *K = 0.5 * (*K + K->transpose());  // symmetric up to rounding
+    if (K) {
+        K->setZero(k, k);
+        K->selfadjointView<Eigen::Lower>().rankUpdate(S.transpose());
+        *K = K->selfadjointView<Eigen::Lower>();
+    }
     return energy;
 }
 

@@ -1,0 +1,192 @@
+// The three deformation tiers against the full-space co-rotational reference (docs/ACCURACY.md,
+// "Nonlinear tier"): error and cost per frame of `linear`, `warped` (the paper) and `nonlinear`
+// (exact co-rotational forces; plain modes, modes + modal derivatives, with the cubature or every
+// tet), through the library's evaluation harness (eval::run_reduced / run_reference / compare),
+// on scenes built here: a soft clamped bar sagging under gravity and then pushed sideways, and a
+// four-legged creature (a box body on four box legs, feet clamped) sagging and pushed.
+// Errors: node RMS over the run (mean over frames) and the worst node, as fractions of the
+// bounding-box diagonal; ms per frame: median of step + reconstruction (CPU backend, 1 thread).
+// usage: bench_tiers [--frames N] [--quick]
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <map>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "hybridmodal/evaluation.hpp"
+#include "hybridmodal/mesh.hpp"
+
+using namespace hm;
+
+namespace {
+
+// Box cells [x0, x0 + nx*s] x ... glued into one tet mesh (shared nodes merged by position).
+TetMesh blocks(const std::vector<std::array<double, 6>>& boxes, double s) {
+    TetMesh out;
+    std::map<std::array<long, 3>, int> index;
+    for (const auto& b : boxes) {
+        const int nx = static_cast<int>(std::lround(b[3] / s)), ny = static_cast<int>(std::lround(b[4] / s)),
+                  nz = static_cast<int>(std::lround(b[5] / s));
+        auto m = make_box_tet_mesh(nx, ny, nz, Eigen::Vector3d(b[3], b[4], b[5]));
+        if (!m) {
+            std::fprintf(stderr, "%s\n", m.message().c_str());
+            std::exit(1);
+        }
+        std::vector<int> map(m->nodes.size());
+        for (size_t i = 0; i < m->nodes.size(); ++i) {
+            const Eigen::Vector3d p = m->nodes[i] + Eigen::Vector3d(b[0], b[1], b[2]);
+            const std::array<long, 3> key{std::lround(p.x() / s * 4), std::lround(p.y() / s * 4), std::lround(p.z() / s * 4)};
+            auto [it, added] = index.emplace(key, static_cast<int>(out.nodes.size()));
+            if (added) out.nodes.push_back(p);
+            map[i] = it->second;
+        }
+        for (const auto& t : m->tets) out.tets.push_back({map[t[0]], map[t[1]], map[t[2]], map[t[3]]});
+    }
+    return out;
+}
+
+struct Case {
+    std::string name;
+    SceneDesc scene;
+    TetMesh mesh;
+};
+
+Case bar(int frames) {
+    Case c;
+    c.name = "bar";
+    c.mesh = blocks({{0, 0, 0, 1.2, 0.2, 0.2}}, 0.1);
+    SceneDesc& s = c.scene;
+    s.materials["m"] = Material{3e5, 0.35, 1000};
+    RegionDesc r;
+    r.name = "body";
+    r.material = "m";
+    s.regions.push_back(r);
+    s.lumped_mass = true;
+    s.anchors.push_back({{-0.01, -1, -1}, {0.01, 1, 1}});
+    s.simulation.dt = 0.01;
+    s.simulation.alpha = 2.0;
+    ActionDesc push;  // sideways on the free end's nodes from 0.6 s
+    push.type = ActionDesc::Type::Force;
+    push.box = {{1.19, -1, -1}, {1.21, 1, 1}};
+    push.force = Eigen::Vector3d(0, 0, 1.0);
+    push.start = 0.4 * frames * s.simulation.dt;
+    s.actions.push_back(push);
+    return c;
+}
+
+Case creature(int frames) {
+    Case c;
+    c.name = "creature";
+    // Body 0.8 x 0.2 x 0.4 on four 0.1 x 0.3 x 0.1 legs (feet at y = 0, clamped).
+    c.mesh = blocks({{0, 0.3, 0, 0.8, 0.2, 0.4},
+                     {0, 0, 0, 0.1, 0.3, 0.1},
+                     {0.7, 0, 0, 0.1, 0.3, 0.1},
+                     {0, 0, 0.3, 0.1, 0.3, 0.1},
+                     {0.7, 0, 0.3, 0.1, 0.3, 0.1}},
+                    0.1);
+    SceneDesc& s = c.scene;
+    s.materials["m"] = Material{1e5, 0.35, 1000};
+    RegionDesc r;
+    r.name = "body";
+    r.material = "m";
+    s.regions.push_back(r);
+    s.lumped_mass = true;
+    s.anchors.push_back({{-1, -0.01, -1}, {2, 0.01, 2}});
+    s.simulation.dt = 0.01;
+    s.simulation.alpha = 2.0;
+    ActionDesc push;  // sideways on the body's top from 0.6 s
+    push.type = ActionDesc::Type::Force;
+    push.box = {{-1, 0.49, -1}, {2, 0.51, 2}};
+    push.force = Eigen::Vector3d(0.3, 0, 0.3);
+    push.start = 0.4 * frames * s.simulation.dt;
+    s.actions.push_back(push);
+    return c;
+}
+
+struct Tier {
+    std::string label;
+    bool warping, nonlinear;
+    int derivatives;   // modal_derivatives of the region (-1: the default)
+    double cubature;   // cubature tolerance
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    int frames = 150;
+    bool quick = false;
+    for (int i = 1; i < argc; ++i) {
+        if (std::strcmp(argv[i], "--frames") == 0 && i + 1 < argc) frames = std::max(10, std::atoi(argv[++i]));
+        else if (std::strcmp(argv[i], "--quick") == 0) quick = true;
+        else {
+            std::fprintf(stderr, "usage: bench_tiers [--frames N] [--quick]\n");
+            return 2;
+        }
+    }
+    const std::vector<Tier> tiers = {
+        {"linear", false, false, 0, 0},
+        {"warped (the paper)", true, false, 0, 0},
+        {"nonlinear, plain modes, cubature 1e-2", false, true, 0, 1e-2},
+        {"nonlinear, modes + derivatives of 5, cubature 1e-2", false, true, 5, 1e-2},
+        {"nonlinear, modes + derivatives of 9, cubature 1e-2", false, true, 9, 1e-2},
+        {"nonlinear, modes + derivatives of 9, cubature 1e-3", false, true, 9, 1e-3},
+        {"nonlinear, modes + derivatives of 9, every tet", false, true, 9, 0},
+    };
+    const std::vector<int> ks = quick ? std::vector<int>{10} : std::vector<int>{10, 20, 50};
+    std::printf("| mesh | tier | modes | reduced coordinates | RMS error | worst node | ms/frame |\n|---|---|---:|---:|---:|---:|---:|\n");
+    for (const Case& base : {bar(frames), creature(frames)}) {
+        const eval::SceneCase c0 = eval::SceneCase::from_memory(base.scene, base.mesh, base.name);
+        auto m0 = eval::bake_case(c0, eval::Knobs{}, nullptr);
+        if (!m0) {
+            std::fprintf(stderr, "%s: %s\n", base.name.c_str(), m0.message().c_str());
+            return 1;
+        }
+        eval::ReferenceOptions ro;
+        ro.frames = frames;
+        auto ref = eval::run_reference(c0, (*m0)->tet_region, ro);
+        if (!ref) {
+            std::fprintf(stderr, "%s reference: %s\n", base.name.c_str(), ref.message().c_str());
+            return 1;
+        }
+        int free_dofs = 0;
+        for (const auto& R : (*m0)->regions) free_dofs += eval::region_free_dofs(**m0, static_cast<int>(&R - (*m0)->regions.data()));
+        std::printf("| %s | reference (%zu nodes, %zu tets) | | %d (full space) | | | %.3f |\n", base.name.c_str(),
+                    base.mesh.nodes.size(), base.mesh.tets.size(), free_dofs, ref->median_step_ms);
+        std::fflush(stdout);
+        for (int k : ks)
+            for (const Tier& t : tiers) {
+                SceneDesc s = base.scene;
+                s.regions[0].modes = k;
+                s.regions[0].modal_derivatives = t.derivatives;
+                s.simulation.warping = t.warping;
+                s.simulation.nonlinear = t.nonlinear;
+                s.simulation.cubature_tolerance = t.cubature;
+                const eval::SceneCase c = eval::SceneCase::from_memory(s, base.mesh, base.name);
+                auto model = eval::bake_case(c, eval::Knobs{}, nullptr);
+                if (!model) {
+                    std::printf("| %s | %s | %d | bake failed: %s | | | |\n", base.name.c_str(), t.label.c_str(), k, model.message().c_str());
+                    continue;
+                }
+                eval::RunOptions o;
+                o.frames = frames;
+                o.timing_reps = 3;
+                auto run = eval::run_reduced(c, *model, eval::Knobs{}, o);
+                if (!run || !run->finite) {
+                    std::printf("| %s | %s | %d | %d | failed: %s | | |\n", base.name.c_str(), t.label.c_str(), k, (*model)->total_modes,
+                                run ? run->failure.c_str() : run.message().c_str());
+                    continue;
+                }
+                auto cmp = eval::compare(**model, *run, *ref, eval::tip_node(**model));
+                if (!cmp) {
+                    std::printf("| %s | %s | %d | compare: %s | | | |\n", base.name.c_str(), t.label.c_str(), k, cmp.message().c_str());
+                    continue;
+                }
+                std::printf("| %s | %s | %d | %d | %.4f %% | %.3f %% | %.3f |\n", base.name.c_str(), t.label.c_str(), k,
+                            (*model)->total_modes, 100 * cmp->rms_mean, 100 * cmp->max_node, run->median_frame_ms);
+                std::fflush(stdout);
+            }
+    }
+    return 0;
+}
