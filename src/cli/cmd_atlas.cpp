@@ -43,12 +43,14 @@ struct AtlasArgs {
     int modes = 0;       ///< override the mode count of every case (exploration)
     int cap = -2;        ///< override the constrained-node cap
     std::string force_projection = "consistent";  ///< consistent | rotated (the paper's)
+    std::string deformation = "warped";           ///< linear | warped | nonlinear, for every case
 };
 
 struct Case {
     std::string group, label;
     double E = 1e6, nu = 0.45, rho = 1000, dt = 0.01, scale = 1, tip_force = 0;
     ForceProjection projection = ForceProjection::Consistent;  ///< --force-projection
+    std::string deformation = "warped";                         ///< --deformation
     double twist = 0;          ///< total rotation [rad] of the rigid end block (orientation constraint)
     Eigen::Vector3d twist_axis{1, 0, 0};
     int modes = 20;
@@ -171,6 +173,8 @@ Outcome run_case(const Case& k) {
     s.simulation.dt = k.dt;
     s.simulation.alpha = k.alpha;
     s.simulation.force_projection = k.projection;
+    s.simulation.warping = k.deformation == "warped";
+    s.simulation.nonlinear = k.deformation == "nonlinear";
     s.simulation.gravity = k.gravity ? Eigen::Vector3d(0, -9.81, 0) : Eigen::Vector3d::Zero();
     const double ramp = 0.6 * k.steps * k.dt;
     if (hybrid) {
@@ -377,6 +381,8 @@ Outcome run_contact_case(const Case& k) {
     s.simulation.dt = k.dt;
     s.simulation.alpha = k.alpha;
     s.simulation.force_projection = k.projection;
+    s.simulation.warping = k.deformation == "warped";
+    s.simulation.nonlinear = k.deformation == "nonlinear";
     const Eigen::Vector3d g(0, -9.81, 0);
     s.simulation.gravity = g;
     ColliderDesc ground;
@@ -653,6 +659,7 @@ int run_atlas(const AtlasArgs& a) {
         if (a.modes > 0) c.modes = a.modes;
         if (a.cap != -2) c.cap = a.cap;
         c.projection = a.force_projection == "rotated" ? ForceProjection::Rotated : ForceProjection::Consistent;
+        c.deformation = a.deformation;
         if (!a.quiet) std::cerr << "[atlas] " << c.group << ": " << c.label << " ...\n";
         out.push_back(run_case(c));
     }
@@ -717,6 +724,10 @@ void add_atlas(CLI::App& app, int& rc) {
     c->add_option("--force-projection", a->force_projection,
                   "consistent (default) | rotated (the modal-warping paper's Phi^T R^T f), for every case")
         ->check(CLI::IsMember({"consistent", "rotated"}));
+    c->add_option("--deformation", a->deformation,
+                  "warped (default, the paper) | linear | nonlinear (exact co-rotational forces, modal derivatives), "
+                  "for every case")
+        ->check(CLI::IsMember({"linear", "warped", "nonlinear"}));
     c->add_flag("--quiet", a->quiet, "no progress on stderr");
     c->callback([a, &rc] { rc = run_atlas(*a); });
 }
