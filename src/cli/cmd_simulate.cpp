@@ -258,6 +258,7 @@ int run_simulate(const SimArgs& a) {
     out["backend"] = world.backend().name();
     out["integrator"] = sim.integrator == Integrator::Newmark ? "newmark" : "backward_euler";
     out["warping"] = sim.warping;
+    out["deformation"] = sim.nonlinear ? "nonlinear" : sim.warping ? "warped" : "linear";  // the tier that ran
     out["step_ms"] = summary(step_ms);
     out["frame_ms"] = summary(frame_ms);
     // What simulate's own bookkeeping adds to the engine frame (step + render): the loop's wall
