@@ -249,6 +249,62 @@ TEST_CASE("modal derivatives: the baked basis is M-orthonormal, K-diagonal, span
     }
 }
 
+TEST_CASE("modal derivatives: dependent vectors are dropped and counted; with attachment modes next to a rigid part the basis stays M-orthonormal and K-diagonal") {
+    const auto mesh = hmtest::box_mesh(6, 2, 2, 0.6, 0.1, 0.1);
+    const auto A = assembly(mesh);
+    SUBCASE("a repeated derivative and a vector already in the span are dropped") {
+        const auto model = bake_ok(mesh, bar_scene(6, 0, true));
+        const auto& R = model.regions[0];
+        const Eigen::MatrixXd none(R.phi.rows(), 0);
+        auto D = hm::baking::modal_derivatives(A.K, A.M, none, mesh.nodes, mesh.tets, kE, kNu, R.anchored,
+                                               R.phi.leftCols(2), R.eigenvalues[0]);
+        REQUIRE(D.is_ok());
+        Eigen::MatrixXd D2(D->rows(), 5);
+        D2 << *D, D->col(1), R.phi.col(3) + 1e-9 * D->col(0);  // a copy; a mode plus a trace of (0,0)
+        int dropped = -1;
+        auto en = hm::baking::append_and_rediagonalise(A.K, A.M, none, R.phi, D2, &dropped);
+        REQUIRE_MESSAGE(en.is_ok(), en.message());
+        CHECK(dropped == 2);
+        CHECK(en->phi.cols() == 6 + 3);
+        const Eigen::MatrixXd PtMP = en->phi.transpose() * (A.M * en->phi);
+        CHECK((PtMP - Eigen::MatrixXd::Identity(9, 9)).cwiseAbs().maxCoeff() < 1e-10);
+    }
+    SUBCASE("hybrid bar: flesh with attachment modes and derivatives") {
+        const auto hmesh = hmtest::box_mesh(8, 2, 2, 1.0, 0.1, 0.1);
+        auto s = hmtest::hybrid_bar_scene(10, -1);
+        s.regions[0].modal_derivatives = 3;
+        auto m = hm::bake(hmesh, nullptr, s);
+        REQUIRE_MESSAGE(m.is_ok(), m.message());
+        auto s0 = s;
+        s0.regions[0].modal_derivatives = 0;
+        auto m0 = hm::bake(hmesh, nullptr, s0);
+        REQUIRE(m0.is_ok());
+        const auto& F = m->regions[0];
+        CHECK(F.modes() == m0->regions[0].modes() + 6);  // 10 modes + 6 attachment + 6 derivatives
+        std::vector<Eigen::Vector3d> X;
+        for (int32_t g : F.nodes) X.push_back(m->rest_positions[g]);
+        std::vector<std::array<int32_t, 4>> lt;
+        for (int32_t e : F.tets) {
+            std::array<int32_t, 4> t{};
+            for (int a = 0; a < 4; ++a)
+                t[a] = static_cast<int32_t>(std::lower_bound(F.nodes.begin(), F.nodes.end(), m->tets[e][a]) - F.nodes.begin());
+            lt.push_back(t);
+        }
+        const auto FA = hm::fem::assemble(X, lt, std::vector<double>(lt.size(), 1e5), std::vector<double>(lt.size(), 0.4),
+                                          std::vector<double>(lt.size(), 1000), false);
+        const int kt = F.modes();
+        const Eigen::MatrixXd PtMP = F.phi.transpose() * (FA.M * F.phi);
+        const Eigen::MatrixXd PtKP = F.phi.transpose() * (FA.K * F.phi);
+        CHECK((PtMP - Eigen::MatrixXd::Identity(kt, kt)).cwiseAbs().maxCoeff() < 1e-10);
+        CHECK((PtKP - Eigen::MatrixXd(F.eigenvalues.asDiagonal())).cwiseAbs().maxCoeff() <
+              1e-10 * F.eigenvalues.cwiseAbs().maxCoeff());
+        for (int j = 1; j < kt; ++j) CHECK(F.eigenvalues[j] >= F.eigenvalues[j - 1]);
+        // the Ritz values of the bigger span are at most those of the smaller one
+        for (int j = 0; j < m0->regions[0].modes(); ++j)
+            CHECK(F.eigenvalues[j] <= m0->regions[0].eigenvalues[j] * (1 + 1e-9));
+    }
+}
+
 TEST_CASE("modal derivatives: defaults (9 with the nonlinear deformation, capped by the free DOFs) and refusals") {
     const auto mesh = hmtest::box_mesh(6, 2, 2, 0.6, 0.1, 0.1);  // 63 nodes, 9 anchored: 162 free DOFs
     SUBCASE("default: none unless the scene's deformation is nonlinear, then 9 (45 vectors)") {
