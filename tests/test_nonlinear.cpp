@@ -229,3 +229,30 @@ TEST_CASE("nonlinear tier: a cubature of a few tets reproduces the region's forc
     CHECK(scale > 0.1);
     CHECK(rms < 0.01);
 }
+
+TEST_CASE("nonlinear tier: the scene's \"cubature\" reaches the body; bad values are refused with the path") {
+    auto scene = [](const std::string& cub) {
+        return std::string(R"({"mesh": "bar.node", "materials": {"m": {"E": 1e6, "nu": 0.45, "rho": 1100}},
+                               "regions": [{"name": "bar", "kind": "deformable", "material": "m"}],
+                               "simulation": {"deformation": "nonlinear")") + cub + "}}";
+    };
+    auto parse = [](const std::string& text) { return hm::parse_scene(text, "/base", "scene.json"); };
+    const auto def = parse(scene(""));
+    REQUIRE_MESSAGE(def.is_ok(), def.message());
+    CHECK(def->simulation.cubature_tolerance == doctest::Approx(1e-2));
+    for (double c : {0.0, 1e-3, 0.5}) {
+        const auto r = parse(scene(", \"cubature\": " + std::to_string(c)));
+        REQUIRE_MESSAGE(r.is_ok(), r.message());
+        CHECK(r->simulation.cubature_tolerance == doctest::Approx(c));
+        hm::Model m;
+        const hm::BodyDesc bd = hm::body_desc(r->simulation, hm::InitialState{}, m);
+        CHECK(bd.cubature_tolerance == doctest::Approx(c));
+        CHECK(bd.nonlinear);
+    }
+    for (const char* bad : {", \"cubature\": 1", ", \"cubature\": -0.1", ", \"cubature\": \"all\""}) {
+        CAPTURE(bad);
+        const auto r = parse(scene(bad));
+        REQUIRE_FALSE(r.is_ok());
+        CHECK(r.message().find("simulation.cubature") != std::string::npos);
+    }
+}

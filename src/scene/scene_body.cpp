@@ -14,6 +14,7 @@ BodyDesc body_desc(const SimulationDesc& sim, const InitialState& in, const Mode
     bd.beta = sim.beta;
     bd.warping = sim.warping;
     bd.nonlinear = sim.nonlinear;
+    bd.cubature_tolerance = sim.cubature_tolerance;
     bd.rigid_kinematics = sim.rigid_kinematics;
     bd.force_projection = sim.force_projection;
     bd.contact_samples = sim.contact_samples;

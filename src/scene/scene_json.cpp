@@ -177,7 +177,7 @@ std::vector<RegionDesc> parse_regions(const Value& v, const std::map<std::string
 }
 
 SimulationDesc parse_simulation(const Value& v) {
-    const Obj o(v, {"dt", "integrator", "damping", "gravity", "warping", "deformation", "rigid_kinematics",
+    const Obj o(v, {"dt", "integrator", "damping", "gravity", "warping", "deformation", "cubature", "rigid_kinematics",
                     "contact_samples", "force_projection"},
                 "simulation settings");
     SimulationDesc s;
@@ -202,6 +202,10 @@ SimulationDesc parse_simulation(const Value& v) {
                               (warp ? "true" : "false") + "); give one of them");
         s.warping = warp;
         s.nonlinear = tier == 2;
+    }
+    if (const auto c = o.get("cubature")) {
+        s.cubature_tolerance = nonnegative(*c);
+        if (!(s.cubature_tolerance < 1)) fail(c->path, "must be < 1 (a relative force error; 0 = every tet)");
     }
     if (const auto c = o.get("contact_samples"))
         s.contact_samples = choice(*c, {"tet_boundary", "render_surface"}) == 0 ? ContactSamples::TetBoundary
