@@ -168,12 +168,13 @@ TEST_CASE("a point force far past what modal warping carries is refused; the ste
     const double per_newton = (R.psi.middleRows<3>(3 * l) * g.cwiseQuotient(R.eigenvalues)).norm();
     REQUIRE(per_newton > 0);
     const double carried = 2 * M_PI / per_newton, absurd = 100 * M_PI / per_newton;  // 2 pi and 100 pi of linear rotation
-    auto run = [&](bool warping, double extra, bool& refused) {
+    auto run = [&](bool warping, double extra, bool& refused, bool nonlinear = false) {
         hm::WorldDesc wd;
         wd.gravity.setZero();
         hm::World world(wd);
         hm::BodyDesc bd;
-        bd.warping = warping;
+        bd.warping = warping && !nonlinear;
+        bd.nonlinear = nonlinear;
         auto body = world.create_body(model, bd);
         REQUIRE(body.is_ok());
         std::vector<Eigen::Vector3d> x;
@@ -203,4 +204,15 @@ TEST_CASE("a point force far past what modal warping carries is refused; the ste
     CHECK_FALSE(refused);  // a load of 2 pi linear rotation is carried
     run(false, absurd, refused);
     CHECK_FALSE(refused);  // without warping nothing folds: accepted
+    // The nonlinear tier: its linearly implicit co-rotational step gains energy under such a load
+    // (the atlas's 1 MN row, 11.7x the work put in): refused the same way; 2 pi is carried.
+    const auto nl_small = run(false, 0.0, none, true);
+    CHECK_FALSE(none);
+    const auto nl_absurd = run(false, absurd, refused, true);
+    CHECK(refused);
+    diff = 0;
+    for (size_t i = 0; i < nl_absurd.size(); ++i) diff = std::max(diff, (nl_absurd[i] - nl_small[i]).norm());
+    CHECK(diff == 0.0);
+    run(false, carried, refused, true);
+    CHECK_FALSE(refused);
 }

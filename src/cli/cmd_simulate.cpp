@@ -75,7 +75,7 @@ int run_simulate(const SimArgs& a) {
             return 1;
         }
     }
-    if (a.no_warp) sim.warping = false;
+    if (a.no_warp) sim.warping = false, sim.nonlinear = false;  // the linear tier
     if (!a.rigid_kinematics.empty()) {
         if (a.rigid_kinematics != "exact" && a.rigid_kinematics != "warped") {
             std::cerr << "hybridmodal simulate: --rigid-kinematics must be exact or warped\n";
@@ -357,7 +357,7 @@ void add_simulate(CLI::App& app, int& rc) {
     c->add_option("--frames", a->frames, "frames to simulate")->required();
     c->add_option("--dt", a->dt, "time step [s] (default: the scene's)");
     c->add_option("--integrator", a->integrator, "backward_euler | newmark");
-    c->add_flag("--no-warp", a->no_warp, "pure linear modal dynamics");
+    c->add_flag("--no-warp", a->no_warp, "pure linear modal dynamics (the linear tier, whatever the scene's deformation)");
     c->add_option("--rigid-kinematics", a->rigid_kinematics, "exact (default) | warped (the paper's warped rigid modes)");
     c->add_option("--force-projection", a->force_projection,
                   "consistent (default: J^T f, the gradient of the load's work) | rotated (the paper's Phi^T R^T f)");

@@ -335,18 +335,20 @@ Status World::set_state(BodyId id, const Eigen::VectorXd& q, const Eigen::Vector
 }
 
 namespace {
-// Point loads modal warping cannot carry: with this step's point forces plus `extra` (copy,
-// model-space force), the linear static response q = K^-1 Phi^T f of each warped deformable
+// Point loads modal warping (or the nonlinear tier) cannot carry: with this step's point forces
+// plus `extra` (copy, model-space force), the linear static response q = K^-1 Phi^T f of each
+// warped (or nonlinear-tier) deformable
 // region must not turn any loaded node by more than kLoadTurns * pi (|Psi_c q|). The limit is
 // empirical (docs/STABILITY.md): warping stiffens a bending region, so its real rotation stays far
 // below the linear one while the load is one it carries (the stability atlas's 1e4 N tip force on
 // a soft bar: 4.1 rad linear static, 1.79 rad at most in the warped run, bounded), and a load far
 // past it folds the geometry through W(w)'s singular set at 2 pi and gains energy (1 MN: 137 rad
-// linear static, 393 rad and 1.34 x the work put in). Cost: the loaded nodes' rows, O(loads x k).
+// linear static, 393 rad and 1.34 x the work put in; the nonlinear tier: 11.7 x the work put in,
+// while the 1e4 N row stays bounded there too). Cost: the loaded nodes' rows, O(loads x k).
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kLoadTurns = 4;
 Status check_point_loads(const rt::Body& b, const std::vector<std::pair<int, Eigen::Vector3d>>& extra, const char* where) {
-    if (!b.desc.warping) return Status::ok();
+    if (!b.desc.warping && !b.desc.nonlinear) return Status::ok();
     const Model& m = *b.model;
     for (size_t r = 0; r < m.regions.size(); ++r) {
         const auto& R = m.regions[r];
@@ -371,9 +373,13 @@ Status check_point_loads(const rt::Body& b, const std::vector<std::pair<int, Eig
                 return Status::error(std::string(where) + ": with this step's point forces, region '" + R.name +
                                      "' would turn node " + std::to_string(R.nodes[l]) + " by " + std::to_string(w) +
                                      " rad in its linear static response, past the " + std::to_string(kLoadTurns * kPi) +
-                                     " rad modal warping carries (beyond it the shape folds through W(w)'s singular set "
-                                     "at 2 pi); the force is refused, this step's other forces stay (use a smaller or "
-                                     "spread load, a stiffer material, or warping off)");
+                                     (b.desc.nonlinear
+                                          ? " rad the nonlinear tier carries (beyond it its linearly implicit step of the "
+                                            "co-rotational forces gains energy); the force is refused, this step's other "
+                                            "forces stay (use a smaller or spread load, a stiffer material, or the linear tier)"
+                                          : " rad modal warping carries (beyond it the shape folds through W(w)'s singular set "
+                                            "at 2 pi); the force is refused, this step's other forces stay (use a smaller or "
+                                            "spread load, a stiffer material, or warping off)"));
         }
     }
     return Status::ok();
