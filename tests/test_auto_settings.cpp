@@ -366,3 +366,54 @@ TEST_CASE("evaluation: an orient action the reference cannot apply is left out a
     CHECK(mb.cmp.rms_mean == doctest::Approx(ma.cmp.rms_mean).epsilon(1e-9));
     CHECK(wrong->rms_mean > 1.5 * ma.cmp.rms_mean);
 }
+
+TEST_CASE("auto settings: the tier is a knob; an error budget warping cannot reach is met in the nonlinear tier") {
+    // A soft clamped bar sagging far under gravity and pushed sideways: the warped tier's error
+    // floors at a few percent whatever the mode count (docs/ACCURACY.md), the nonlinear tier's
+    // falls below one.
+    TetMesh mesh = hmtest::box_mesh(12, 2, 2, 1.2, 0.2, 0.2);
+    SceneDesc s = hmtest::one_region_scene(3e5, 0.35, 1000, 20);
+    s.lumped_mass = true;
+    s.anchors.push_back({{-0.01, -1, -1}, {0.01, 1, 1}});
+    s.simulation.dt = 0.01;
+    s.simulation.alpha = 2.0;
+    ActionDesc push;
+    push.type = ActionDesc::Type::Force;
+    push.box = {{1.19, -1, -1}, {1.21, 1, 1}};
+    push.force = Eigen::Vector3d(0, 0, 1.0);
+    push.start = 0.6;
+    s.actions.push_back(push);
+    const SceneCase c = SceneCase::from_memory(s, mesh, "soft_bar");
+    AutoOptions o;
+    o.frames = 100;
+    o.timing_reps = 1;
+    o.sweep = {5, 10, 20, 40};
+    o.tune_path = false;
+    AutoBudget b;
+    b.error = 0.01;
+    auto ch = choose_settings(c, b, o);
+    REQUIRE_MESSAGE(ch.is_ok(), ch.message());
+    for (const auto& n : ch->notes) MESSAGE(n);
+    double warped_best = 1e300;
+    for (const auto& p : ch->points)
+        if (p.deformation == "warped" && p.ok) warped_best = std::min(warped_best, p.rms);
+    MESSAGE("warped best " << warped_best << "; chosen " << ch->deformation << " at " << ch->modes << " modes: RMS " << ch->rms);
+    CHECK(warped_best > b.error);  // the scene's tier cannot
+    CHECK(ch->deformation == "nonlinear");
+    CHECK(ch->budget_met);
+    CHECK(ch->rms <= b.error);
+    REQUIRE(ch->knobs.nonlinear.has_value());
+    CHECK(*ch->knobs.nonlinear);
+    // Re-measured from scratch with the chosen knobs: it still meets the budget.
+    Evaluator ev(c, 100, 1);
+    REQUIRE(ev.init().is_ok());
+    const Measured again = ev.measure(ch->knobs, false);
+    REQUIRE_MESSAGE(again.ok, again.error);
+    CHECK(again.cmp.rms_mean <= b.error);
+    // Without the knob the same search misses.
+    o.consider_nonlinear = false;
+    auto off = choose_settings(c, b, o);
+    REQUIRE(off.is_ok());
+    CHECK_FALSE(off->budget_met);
+    CHECK(off->deformation == "warped");
+}

@@ -42,12 +42,18 @@ struct AutoOptions {
     int max_bisection = 8;
     bool tune_cap = true;
     bool tune_path = true;
+    /// Also measure the nonlinear tier (exact co-rotational forces, modal derivatives) over the
+    /// sweep when the scene's tier is linear or warped and the model has no rigid region: an error
+    /// budget the scene's tier cannot reach may be met there; under a frame budget it is chosen
+    /// when it fits with a lower error.
+    bool consider_nonlinear = true;
     std::function<void(const std::string&)> log;
 };
 
 /// One measured setting (a row of the choice's log).
 struct AutoPoint {
     std::string what;  ///< "sweep", "bisect", "path", "cap"
+    std::string deformation;  ///< the tier measured: "linear", "warped" or "nonlinear"
     int modes = 0;
     int cap = -1;
     EmbeddingPath path = EmbeddingPath::ThroughNodes;
@@ -70,6 +76,7 @@ struct AutoChoice {
     std::string mode;            ///< "error" or "frame"
     double budget = 0;
     int modes = 0;               ///< per deformable region (the knob)
+    std::string deformation;     ///< the tier chosen ("linear", "warped", "nonlinear"; knobs.nonlinear)
     int constrained_cap = -2;    ///< as Knobs::constrained_cap (-2: the scene's)
     EmbeddingPath path = EmbeddingPath::ThroughNodes;
     double rms = 0, max_node = 0, boundary = 0, ms = 0;  ///< measured at the choice

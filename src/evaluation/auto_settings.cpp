@@ -67,10 +67,18 @@ Result<AutoChoice> choose_settings(const SceneCase& c, const AutoBudget& budget,
     std::set<int> ks;
     for (int k : o.sweep) ks.insert(std::clamp(k, min_modes, max_free));
 
-    std::map<int, Measured> by_k;  // ThroughNodes, scene cap
+    std::map<int, Measured> by_k;     // ThroughNodes, scene cap, the scene's tier
+    std::map<int, Measured> nl_by_k;  // the same in the nonlinear tier
+    const std::string scene_tier =
+        c.scene.simulation.nonlinear ? "nonlinear" : c.scene.simulation.warping ? "warped" : "linear";
+    auto tier_of = [&](const Measured& m) { return m.knobs.nonlinear && *m.knobs.nonlinear ? std::string("nonlinear") : scene_tier; };
+    bool any_rigid = false;
+    for (const auto& R : base.regions) any_rigid = any_rigid || R.kind == RegionKind::Rigid;
+    const bool try_nonlinear = o.consider_nonlinear && !c.scene.simulation.nonlinear && !any_rigid;
     auto point = [&](const std::string& what, const Measured& m, int k) {
         AutoPoint p;
         p.what = what;
+        p.deformation = tier_of(m);
         p.modes = k;
         p.cap = m.knobs.constrained_cap;
         p.path = m.knobs.path;
@@ -82,7 +90,7 @@ Result<AutoChoice> choose_settings(const SceneCase& c, const AutoBudget& budget,
         p.ok = m.ok;
         ch.points.push_back(p);
         std::ostringstream s;
-        s << what << ": modes " << k << " cap " << p.cap << " path " << path_name(p.path) << ": RMS " << p.rms << ", "
+        s << what << " (" << p.deformation << "): modes " << k << " cap " << p.cap << " path " << path_name(p.path) << ": RMS " << p.rms << ", "
           << p.ms << " ms/frame" << (m.ok ? "" : " (failed: " + m.error + ")");
         log(s.str());
     };
@@ -95,6 +103,17 @@ Result<AutoChoice> choose_settings(const SceneCase& c, const AutoBudget& budget,
         point(what, m, k);
         return by_k.emplace(k, std::move(m)).first->second;
     };
+    auto measure_nl = [&](int k, const std::string& what) -> const Measured& {
+        auto it = nl_by_k.find(k);
+        if (it != nl_by_k.end()) return it->second;
+        Knobs kn;
+        kn.modes = k;
+        kn.nonlinear = true;
+        Measured m = ev.measure(kn, false);
+        point(what, m, k);
+        return nl_by_k.emplace(k, std::move(m)).first->second;
+    };
+    bool chose_nonlinear = false;
     auto meets = [&](const Measured& m) {
         if (!m.ok) return false;
         return by_error ? m.cmp.rms_mean <= budget.error : m.ms_per_frame <= budget.frame_ms;
@@ -115,9 +134,30 @@ Result<AutoChoice> choose_settings(const SceneCase& c, const AutoBudget& budget,
             double best = 1e300;
             for (int k : sorted)
                 if (by_k.at(k).ok && by_k.at(k).cmp.rms_mean < best) best = by_k.at(k).cmp.rms_mean, chosen = k;
+            // The tier as a knob: the nonlinear tier's error falls with the basis where warping's floors.
+            int nl_first = -1;
+            if (try_nonlinear)
+                for (size_t i = 0; i < sorted.size() && nl_first < 0; ++i)
+                    if (meets(measure_nl(sorted[i], "sweep"))) nl_first = static_cast<int>(i);
             std::ostringstream s;
-            s << "error budget " << budget.error << " not reachable by modes alone: the best measured is " << best << " at "
-              << chosen << " modes (the warping approximation, the integrator or the reference's model set a floor)";
+            s << "error budget " << budget.error << " not reachable in the " << scene_tier << " tier by modes alone: the best "
+              << "measured is " << best << " at " << chosen << " modes (the warping approximation, the integrator or the "
+              << "reference's model set a floor)";
+            if (nl_first >= 0) {
+                int hi = sorted[nl_first], lo = nl_first > 0 ? sorted[nl_first - 1] : min_modes - 1;
+                for (int it = 0; it < o.max_bisection && hi - lo > 1; ++it) {
+                    const int mid = (lo + hi) / 2;
+                    if (meets(measure_nl(mid, "bisect"))) hi = mid;
+                    else lo = mid;
+                }
+                chosen = hi;
+                chose_nonlinear = true;
+                s << "; the nonlinear tier meets it at " << chosen << " modes (plus their modal derivatives): RMS "
+                  << nl_by_k.at(chosen).cmp.rms_mean << " at " << nl_by_k.at(chosen).ms_per_frame
+                  << " ms/frame (create the bodies in that tier: \"deformation\": \"nonlinear\", BodyDesc::nonlinear)";
+            } else if (try_nonlinear) {
+                s << "; the nonlinear tier does not either";
+            }
             ch.notes.push_back(s.str());
         } else {
             int hi = sorted[first], lo = first > 0 ? sorted[first - 1] : min_modes - 1;
@@ -159,8 +199,27 @@ Result<AutoChoice> choose_settings(const SceneCase& c, const AutoBudget& budget,
             for (const auto& [k, m] : by_k)
                 if (fits(m) && m.cmp.rms_mean < best) best = m.cmp.rms_mean, chosen = k;
         }
+        // The nonlinear tier where it fits the frame with a lower error.
+        if (try_nonlinear) {
+            const double have = fits(by_k.at(chosen)) ? by_k.at(chosen).cmp.rms_mean : 1e300;
+            int nl_best = -1;
+            double nl_err = have;
+            for (int k : sorted) {
+                const Measured& m = measure_nl(k, "sweep");
+                if (fits(m) && m.cmp.rms_mean < nl_err) nl_err = m.cmp.rms_mean, nl_best = k;
+            }
+            if (nl_best >= 0) {
+                std::ostringstream s;
+                s << "the nonlinear tier fits the frame budget with a lower error: RMS " << nl_err << " at " << nl_best
+                  << " modes (plus their modal derivatives) against " << have << " in the " << scene_tier
+                  << " tier (create the bodies in that tier: \"deformation\": \"nonlinear\", BodyDesc::nonlinear)";
+                ch.notes.push_back(s.str());
+                chosen = nl_best;
+                chose_nonlinear = true;
+            }
+        }
     }
-    Measured cur = by_k.at(chosen);
+    Measured cur = chose_nonlinear ? nl_by_k.at(chosen) : by_k.at(chosen);
     ch.budget_met = meets(cur);
 
     // Render path: the faster unless it breaks the budget.
@@ -204,6 +263,7 @@ Result<AutoChoice> choose_settings(const SceneCase& c, const AutoBudget& budget,
         cur = best;
     }
     ch.modes = chosen;
+    ch.deformation = tier_of(cur);
     ch.constrained_cap = cur.knobs.constrained_cap;
     ch.path = cur.knobs.path;
     ch.rms = cur.cmp.rms_mean;
@@ -233,6 +293,7 @@ nlohmann::json to_json(const AutoChoice& c) {
     nlohmann::json j;
     j["budget"] = {{"kind", c.mode}, {"value", c.budget}, {"met", c.budget_met}};
     j["choice"] = {{"modes", c.modes},
+                   {"deformation", c.deformation},
                    {"max_constrained_nodes", c.constrained_cap == -2   ? nlohmann::json("scene")
                                              : c.constrained_cap == -1 ? nlohmann::json(default_constrained_cap(c.modes))
                                                                        : nlohmann::json(c.constrained_cap)},
@@ -255,7 +316,7 @@ nlohmann::json to_json(const AutoChoice& c) {
                                    {"criterion", "omega * dt <= 2"}});
     j["points"] = nlohmann::json::array();
     for (const auto& p : c.points)
-        j["points"].push_back({{"what", p.what}, {"modes", p.modes}, {"cap", p.cap}, {"path", path_name(p.path)},
+        j["points"].push_back({{"what", p.what}, {"deformation", p.deformation}, {"modes", p.modes}, {"cap", p.cap}, {"path", path_name(p.path)},
                                {"rms_mean", p.rms}, {"max_node_error", p.max_node}, {"boundary_deviation", p.boundary},
                                {"ms_per_frame", p.ms}, {"free_dofs", p.free_dofs}, {"ok", p.ok}});
     j["notes"] = c.notes;
