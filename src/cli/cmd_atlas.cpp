@@ -121,7 +121,10 @@ std::optional<ReducedRun> timed_run(const SceneCase& sc, const ModelPtr& model, 
     auto run = run_reduced(sc, model, Knobs{}, ro);
     o.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() / k.steps;
     if (!run) {
+        // The API refused the case before it ran (body creation, a load, a constraint): the
+        // reason is in the note.
         o.failure = "run: " + run.message();
+        o.verdict = "REFUSED (up front, with a reason)";
         return std::nullopt;
     }
     o.ran = true;
