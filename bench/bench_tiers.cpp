@@ -6,7 +6,9 @@
 // four-legged creature (a box body on four box legs, feet clamped) sagging and pushed.
 // Errors: node RMS over the run (mean over frames) and the worst node, as fractions of the
 // bounding-box diagonal; ms per frame: median of step + reconstruction (CPU backend, 1 thread).
-// usage: bench_tiers [--frames N] [--quick]
+// --png DIR: per mesh, the RMS error against ms per frame of every row (log-log), one series per
+// tier, the reference's own step time in the notes (tiers_<mesh>.png).
+// usage: bench_tiers [--frames N] [--quick] [--png DIR]
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -15,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "cli/plot_png.hpp"
 #include "hybridmodal/evaluation.hpp"
 #include "hybridmodal/mesh.hpp"
 
@@ -117,11 +120,13 @@ struct Tier {
 int main(int argc, char** argv) {
     int frames = 150;
     bool quick = false;
+    std::string png;
     for (int i = 1; i < argc; ++i) {
         if (std::strcmp(argv[i], "--frames") == 0 && i + 1 < argc) frames = std::max(10, std::atoi(argv[++i]));
         else if (std::strcmp(argv[i], "--quick") == 0) quick = true;
+        else if (std::strcmp(argv[i], "--png") == 0 && i + 1 < argc) png = argv[++i];
         else {
-            std::fprintf(stderr, "usage: bench_tiers [--frames N] [--quick]\n");
+            std::fprintf(stderr, "usage: bench_tiers [--frames N] [--quick] [--png DIR]\n");
             return 2;
         }
     }
@@ -154,6 +159,23 @@ int main(int argc, char** argv) {
         for (const auto& R : (*m0)->regions) free_dofs += eval::region_free_dofs(**m0, static_cast<int>(&R - (*m0)->regions.data()));
         std::printf("| %s | reference (%zu nodes, %zu tets) | | %d (full space) | | | %.3f |\n", base.name.c_str(),
                     base.mesh.nodes.size(), base.mesh.tets.size(), free_dofs, ref->median_step_ms);
+        cli::plot::Plot plot;
+        plot.title = "tiers: " + base.name;
+        plot.xlabel = "ms per frame (step + reconstruction)";
+        plot.ylabel = "RMS node error / bbox diagonal";
+        plot.logx = plot.logy = true;
+        plot.notes.push_back(std::to_string(base.mesh.nodes.size()) + " nodes, " + std::to_string(base.mesh.tets.size()) +
+                             " tets; vs co-rotational FEM at the same dt");
+        plot.notes.push_back("the reference itself: " + std::to_string(ref->median_step_ms) + " ms per step");
+        static constexpr uint32_t kColour[] = {0x7f7f7f, 0xd62728, 0xff7f0e, 0x2ca02c, 0x1f77b4, 0x9467bd, 0x17becf};
+        for (size_t t = 0; t < tiers.size(); ++t) {
+            cli::plot::Series sr;
+            sr.label = tiers[t].label;
+            sr.rgb = kColour[t % 7];
+            sr.line = true;
+            sr.marker = static_cast<int>(t % 4);
+            plot.series.push_back(sr);
+        }
         std::fflush(stdout);
         for (int k : ks)
             for (const Tier& t : tiers) {
@@ -186,7 +208,19 @@ int main(int argc, char** argv) {
                 std::printf("| %s | %s | %d | %d | %.4f %% | %.3f %% | %.3f |\n", base.name.c_str(), t.label.c_str(), k,
                             (*model)->total_modes, 100 * cmp->rms_mean, 100 * cmp->max_node, run->median_frame_ms);
                 std::fflush(stdout);
+                auto& sr = plot.series[static_cast<size_t>(&t - tiers.data())];
+                sr.x.push_back(run->median_frame_ms);
+                sr.y.push_back(cmp->rms_mean);
+                sr.point_labels.push_back(std::to_string((*model)->total_modes));
             }
+        if (!png.empty()) {
+            const std::string path = png + "/tiers_" + base.name + ".png";
+            if (auto st = cli::plot::write_png(plot, path); !st) {
+                std::fprintf(stderr, "%s\n", st.message().c_str());
+                return 1;
+            }
+            std::fprintf(stderr, "wrote %s\n", path.c_str());
+        }
     }
     return 0;
 }
