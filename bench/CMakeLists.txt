@@ -8,11 +8,13 @@ foreach(hm_bench bench_bake bench_runtime bench_beam bench_accuracy bench_contac
     HM_SCRIPTS_DIR="${CMAKE_SOURCE_DIR}/scripts")
 endforeach()
 target_link_libraries(bench_bake PRIVATE nlohmann_json::nlohmann_json)
-# bench_tiers draws its error-vs-time plot with the tool's plot rasteriser.
-target_sources(bench_tiers PRIVATE ${CMAKE_SOURCE_DIR}/src/cli/plot_png.cpp)
-target_include_directories(bench_tiers PRIVATE ${CMAKE_SOURCE_DIR}/src)
+# bench_tiers draws its error-vs-time plot with the tool's plot rasteriser (when the tools,
+# and so the one PNG writer, are built).
 if(TARGET hybridmodal_png)
+  target_sources(bench_tiers PRIVATE ${CMAKE_SOURCE_DIR}/src/cli/plot_png.cpp)
+  target_include_directories(bench_tiers PRIVATE ${CMAKE_SOURCE_DIR}/src)
   target_link_libraries(bench_tiers PRIVATE hybridmodal_png)
+  target_compile_definitions(bench_tiers PRIVATE HM_BENCH_PNG=1)
 endif()
 
 # Soak (docs/STABILITY.md, "Soak"): every shipped scene for 100,000 steps; ctest runs a bounded

@@ -17,7 +17,9 @@
 #include <string>
 #include <vector>
 
+#if HM_BENCH_PNG
 #include "cli/plot_png.hpp"
+#endif
 #include "hybridmodal/evaluation.hpp"
 #include "hybridmodal/mesh.hpp"
 
@@ -159,6 +161,7 @@ int main(int argc, char** argv) {
         for (const auto& R : (*m0)->regions) free_dofs += eval::region_free_dofs(**m0, static_cast<int>(&R - (*m0)->regions.data()));
         std::printf("| %s | reference (%zu nodes, %zu tets) | | %d (full space) | | | %.3f |\n", base.name.c_str(),
                     base.mesh.nodes.size(), base.mesh.tets.size(), free_dofs, ref->median_step_ms);
+#if HM_BENCH_PNG
         cli::plot::Plot plot;
         plot.title = "tiers: " + base.name;
         plot.xlabel = "ms per frame (step + reconstruction)";
@@ -176,6 +179,7 @@ int main(int argc, char** argv) {
             sr.marker = static_cast<int>(t % 4);
             plot.series.push_back(sr);
         }
+#endif
         std::fflush(stdout);
         for (int k : ks)
             for (const Tier& t : tiers) {
@@ -208,11 +212,14 @@ int main(int argc, char** argv) {
                 std::printf("| %s | %s | %d | %d | %.4f %% | %.3f %% | %.3f |\n", base.name.c_str(), t.label.c_str(), k,
                             (*model)->total_modes, 100 * cmp->rms_mean, 100 * cmp->max_node, run->median_frame_ms);
                 std::fflush(stdout);
+#if HM_BENCH_PNG
                 auto& sr = plot.series[static_cast<size_t>(&t - tiers.data())];
                 sr.x.push_back(run->median_frame_ms);
                 sr.y.push_back(cmp->rms_mean);
                 sr.point_labels.push_back(std::to_string((*model)->total_modes));
+#endif
             }
+#if HM_BENCH_PNG
         if (!png.empty()) {
             const std::string path = png + "/tiers_" + base.name + ".png";
             if (auto st = cli::plot::write_png(plot, path); !st) {
@@ -221,6 +228,9 @@ int main(int argc, char** argv) {
             }
             std::fprintf(stderr, "wrote %s\n", path.c_str());
         }
+#else
+        if (!png.empty()) std::fprintf(stderr, "--png: this build has no PNG writer (HM_BUILD_TOOLS off)\n");
+#endif
     }
     return 0;
 }
