@@ -207,6 +207,7 @@ struct Measured {
 /// Bakes, runs and compares settings of one scene, caching models and references.
 class Evaluator {
 public:
+    /// Keeps its own copy of the case.
     Evaluator(const SceneCase& c, int frames, int timing_reps = 3);
     Status init();                                     ///< bakes the scene as given
     [[nodiscard]] const Model& base() const { return *base_; }
@@ -221,7 +222,7 @@ public:
     void set_fine_scale(double s) { fine_scale_ = s; }
 
 private:
-    const SceneCase& c_;
+    SceneCase c_;  ///< its own copy (a temporary passed to the constructor would dangle)
     int frames_, reps_;
     ModelPtr base_;
     bool orient_ = false;
