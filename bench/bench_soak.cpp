@@ -4,7 +4,8 @@
 // backend, one thread. After every step: every body's reduced state (q, v), floating frame and
 // world node positions must be finite, and the total energy is measured:
 //   E = sum over bodies of  kinetic (BodyStats: 1/2 v^T v + frame 1/2 M V^2 + 1/2 w.L)
-//                         + elastic (BodyStats: 1/2 q^T K q)
+//                         + elastic (BodyStats: 1/2 q^T K q; the nonlinear tier: BodyStats' own,
+//                           the co-rotational energy of its tets)
 //                         + gravity potential -sum_i m_i g . x_i (world node positions, lumped
 //                           masses; BodyStats' potential leaves out a free body's frame motion).
 // W = work of the force actions on body 0, sum over the forced nodes and steps of F . (x1 - x0).
@@ -30,6 +31,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -155,8 +157,13 @@ Soak run(const std::string& path, int steps, int trace_points) {
             double kb = 0.5 * v.squaredNorm(), eb = 0;
             if (fr->floating)
                 kb += 0.5 * m.frame_mass * fr->velocity.squaredNorm() + 0.5 * fr->angular_velocity.dot(fr->angular_momentum);
-            for (const auto& R : m.regions)
-                eb += 0.5 * (R.eigenvalues.array() * q.segment(R.offset, R.modes()).array().square()).sum();
+            if (sim.nonlinear) {  // the co-rotational energy of the tets (or the cubature's): World::stats'
+                auto st = world.stats(id);
+                eb = st ? st->elastic_energy : std::numeric_limits<double>::quiet_NaN();
+            } else {
+                for (const auto& R : m.regions)
+                    eb += 0.5 * (R.eigenvalues.array() * q.segment(R.offset, R.modes()).array().square()).sum();
+            }
             for (size_t i = 0; i < x[b].size(); ++i) {
                 ok = ok && x[b][i].allFinite();
                 r.max_abs_x = std::max(r.max_abs_x, x[b][i].cwiseAbs().maxCoeff());
