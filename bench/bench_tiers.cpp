@@ -58,56 +58,50 @@ struct Case {
     TetMesh mesh;
 };
 
-Case bar(int frames) {
+// One soft region of Young's modulus E [Pa] (nu 0.35, rho 1000), lumped mass, clamped in
+// `anchor`, damped (alpha 2/s), pushed on the nodes in `push_box` with `push` [N each] from 40 %
+// of the run.
+Case soft_case(std::string name, TetMesh mesh, double E, const Box& anchor, const Box& push_box, const Eigen::Vector3d& push,
+               int frames) {
     Case c;
-    c.name = "bar";
-    c.mesh = blocks({{0, 0, 0, 1.2, 0.2, 0.2}}, 0.1);
+    c.name = std::move(name);
+    c.mesh = std::move(mesh);
     SceneDesc& s = c.scene;
-    s.materials["m"] = Material{3e5, 0.35, 1000};
+    s.materials["m"] = Material{E, 0.35, 1000};
     RegionDesc r;
     r.name = "body";
     r.material = "m";
     s.regions.push_back(r);
     s.lumped_mass = true;
-    s.anchors.push_back({{-0.01, -1, -1}, {0.01, 1, 1}});
+    s.anchors.push_back(anchor);
     s.simulation.dt = 0.01;
     s.simulation.alpha = 2.0;
-    ActionDesc push;  // sideways on the free end's nodes from 0.6 s
-    push.type = ActionDesc::Type::Force;
-    push.box = {{1.19, -1, -1}, {1.21, 1, 1}};
-    push.force = Eigen::Vector3d(0, 0, 1.0);
-    push.start = 0.4 * frames * s.simulation.dt;
-    s.actions.push_back(push);
+    ActionDesc a;
+    a.type = ActionDesc::Type::Force;
+    a.box = push_box;
+    a.force = push;
+    a.start = 0.4 * frames * s.simulation.dt;
+    s.actions.push_back(a);
     return c;
 }
 
+// A bar 1.2 x 0.2 x 0.2 m clamped at x = 0, pushed sideways at its free end.
+Case bar(int frames) {
+    return soft_case("bar", blocks({{0, 0, 0, 1.2, 0.2, 0.2}}, 0.1), 3e5, {{-0.01, -1, -1}, {0.01, 1, 1}},
+                     {{1.19, -1, -1}, {1.21, 1, 1}}, Eigen::Vector3d(0, 0, 1.0), frames);
+}
+
+// A body 0.8 x 0.2 x 0.4 m on four 0.1 x 0.3 x 0.1 m legs (feet at y = 0, clamped), pushed
+// sideways on its back.
 Case creature(int frames) {
-    Case c;
-    c.name = "creature";
-    // Body 0.8 x 0.2 x 0.4 on four 0.1 x 0.3 x 0.1 legs (feet at y = 0, clamped).
-    c.mesh = blocks({{0, 0.3, 0, 0.8, 0.2, 0.4},
-                     {0, 0, 0, 0.1, 0.3, 0.1},
-                     {0.7, 0, 0, 0.1, 0.3, 0.1},
-                     {0, 0, 0.3, 0.1, 0.3, 0.1},
-                     {0.7, 0, 0.3, 0.1, 0.3, 0.1}},
-                    0.1);
-    SceneDesc& s = c.scene;
-    s.materials["m"] = Material{1e5, 0.35, 1000};
-    RegionDesc r;
-    r.name = "body";
-    r.material = "m";
-    s.regions.push_back(r);
-    s.lumped_mass = true;
-    s.anchors.push_back({{-1, -0.01, -1}, {2, 0.01, 2}});
-    s.simulation.dt = 0.01;
-    s.simulation.alpha = 2.0;
-    ActionDesc push;  // sideways on the body's top from 0.6 s
-    push.type = ActionDesc::Type::Force;
-    push.box = {{-1, 0.49, -1}, {2, 0.51, 2}};
-    push.force = Eigen::Vector3d(0.3, 0, 0.3);
-    push.start = 0.4 * frames * s.simulation.dt;
-    s.actions.push_back(push);
-    return c;
+    return soft_case("creature",
+                     blocks({{0, 0.3, 0, 0.8, 0.2, 0.4},
+                             {0, 0, 0, 0.1, 0.3, 0.1},
+                             {0.7, 0, 0, 0.1, 0.3, 0.1},
+                             {0, 0, 0.3, 0.1, 0.3, 0.1},
+                             {0.7, 0, 0.3, 0.1, 0.3, 0.1}},
+                            0.1),
+                     1e5, {{-1, -0.01, -1}, {2, 0.01, 2}}, {{-1, 0.49, -1}, {2, 0.51, 2}}, Eigen::Vector3d(0.3, 0, 0.3), frames);
 }
 
 struct Tier {

@@ -118,6 +118,17 @@ Result<AutoChoice> choose_settings(const SceneCase& c, const AutoBudget& budget,
         if (!m.ok) return false;
         return by_error ? m.cmp.rms_mean <= budget.error : m.ms_per_frame <= budget.frame_ms;
     };
+    // Error budget: the fewest modes that meet it, bisected between sorted[first - 1] and
+    // sorted[first] (the first swept count that meets it) with `measure` (one tier's).
+    auto fewest_meeting = [&](const std::vector<int>& sorted, int first, auto&& measure) {
+        int hi = sorted[first], lo = first > 0 ? sorted[first - 1] : min_modes - 1;
+        for (int it = 0; it < o.max_bisection && hi - lo > 1; ++it) {
+            const int mid = (lo + hi) / 2;
+            if (meets(measure(mid, "bisect"))) hi = mid;
+            else lo = mid;
+        }
+        return hi;
+    };
     for (int k : ks) measure_k(k, "sweep");
     const std::vector<int> sorted(ks.begin(), ks.end());
     ch.resolution = mode_resolution(*by_k.at(sorted.back()).model, dt);
@@ -144,13 +155,7 @@ Result<AutoChoice> choose_settings(const SceneCase& c, const AutoBudget& budget,
               << "measured is " << best << " at " << chosen << " modes (the warping approximation, the integrator or the "
               << "reference's model set a floor)";
             if (nl_first >= 0) {
-                int hi = sorted[nl_first], lo = nl_first > 0 ? sorted[nl_first - 1] : min_modes - 1;
-                for (int it = 0; it < o.max_bisection && hi - lo > 1; ++it) {
-                    const int mid = (lo + hi) / 2;
-                    if (meets(measure_nl(mid, "bisect"))) hi = mid;
-                    else lo = mid;
-                }
-                chosen = hi;
+                chosen = fewest_meeting(sorted, nl_first, measure_nl);
                 chose_nonlinear = true;
                 s << "; the nonlinear tier meets it at " << chosen << " modes (plus their modal derivatives): RMS "
                   << nl_by_k.at(chosen).cmp.rms_mean << " at " << nl_by_k.at(chosen).ms_per_frame
@@ -160,13 +165,7 @@ Result<AutoChoice> choose_settings(const SceneCase& c, const AutoBudget& budget,
             }
             ch.notes.push_back(s.str());
         } else {
-            int hi = sorted[first], lo = first > 0 ? sorted[first - 1] : min_modes - 1;
-            for (int it = 0; it < o.max_bisection && hi - lo > 1; ++it) {
-                const int mid = (lo + hi) / 2;
-                if (meets(measure_k(mid, "bisect"))) hi = mid;
-                else lo = mid;
-            }
-            chosen = hi;
+            chosen = fewest_meeting(sorted, first, measure_k);
         }
     } else {
         // Usable: ran, leaves the body free DOFs, and did not blow up; fits: usable and within the budget.

@@ -5,24 +5,10 @@
 
 #include <cstdlib>
 
-#include "hybridmodal/vulkan_backend.hpp"
 #include "test_util.hpp"
+#include "vk/vk_test_util.hpp"
 
-namespace {
-
-std::unique_ptr<hm::VulkanBackend> vulkan_or_skip() {
-    hm::VulkanBackendDesc desc;
-    desc.validation = true;
-    auto r = hm::make_vulkan_backend(desc);
-    if (!r) {
-        const char* e = std::getenv("HM_ALLOW_NO_VULKAN");
-        if (e && std::string(e) == "1") return nullptr;
-        FAIL("no usable Vulkan device: " << r.message() << " (set HM_ALLOW_NO_VULKAN=1 to skip)");
-    }
-    return std::move(r.value());
-}
-
-}  // namespace
+using hmtest::vulkan_or_skip;
 
 TEST_CASE("vulkan: a soft body with a rigid core dropped on the ground, its core turned: same as the CPU backend") {
     auto vk = vulkan_or_skip();
