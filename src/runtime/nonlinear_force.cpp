@@ -88,7 +88,7 @@ double corotational_region(const Model& m, const RegionModel& R, const Eigen::Re
             S(r0 + 5, j) = ss * 0.5 * (H(0, 2) + H(2, 0));
         }
     }
-    if (K) {
+    if (K && n > 0) {  // (K stays zero without samples; an empty product is UB in Eigen)
         K->setZero(k, k);
         K->selfadjointView<Eigen::Lower>().rankUpdate(S.transpose());
         *K = K->selfadjointView<Eigen::Lower>();

@@ -49,6 +49,7 @@ Coeffs coeffs(Integrator in, double h) {
 
 // A^-1 X: the diagonal, or the nonlinear tier's dense factor.
 Eigen::MatrixXd ainv(const SchurCache& S, const Eigen::MatrixXd& X) {
+    if (X.size() == 0) return Eigen::MatrixXd::Zero(X.rows(), X.cols());  // (an empty solve is UB in Eigen)
     if (S.dense) return S.A.solve(X);
     return S.Ainv.asDiagonal() * X;
 }
@@ -73,8 +74,8 @@ Status ensure_dense(Body& b, double h) {
     Eigen::MatrixXd A = b.desc.integrator == Integrator::Newmark ? Eigen::MatrixXd((h / 2 * be + h * h / 4) * S.Kt)
                                                                  : Eigen::MatrixXd((h * be + h * h) * S.Kt);
     A.diagonal().array() += b.desc.integrator == Integrator::Newmark ? 1 + h / 2 * al : 1 + h * al;
-    S.A.compute(A);
-    if (S.A.info() != Eigen::Success || !S.elastic.allFinite())
+    if (Q > 0) S.A.compute(A);
+    if ((Q > 0 && S.A.info() != Eigen::Success) || !S.elastic.allFinite())
         return Status::error("step: the nonlinear tier's system at this state is not positive definite or not finite "
                              "(an element inverted past recovery?); state left unchanged");
     S.dense = true;
