@@ -22,4 +22,10 @@ struct RegionCubature {
 /// the largest node displacement is 2 % to 35 % of the model's diagonal.
 std::vector<RegionCubature> build_cubature(const Model& m, double tolerance, int max_samples = 0, uint64_t seed = 1);
 
+/// The sample tets of region r for corotational_region: null (every tet) without a cubature
+/// or where it has none for the region.
+inline const ElementSamples* region_samples(const std::vector<RegionCubature>* cubature, size_t r) {
+    return cubature && r < cubature->size() && !(*cubature)[r].samples.empty() ? &(*cubature)[r].samples : nullptr;
+}
+
 }  // namespace hm::rt

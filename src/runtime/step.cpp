@@ -66,8 +66,8 @@ Status ensure_dense(Body& b, double h) {
     for (const auto& R : m.regions) {
         if (R.modes() == 0 || R.kind != RegionKind::Deformable) continue;
         const size_t r = static_cast<size_t>(&R - m.regions.data());
-        const ElementSamples* samples = b.cubature && !(*b.cubature)[r].samples.empty() ? &(*b.cubature)[r].samples : nullptr;
-        corotational_region(m, R, b.q.segment(R.offset, R.modes()), S.elastic.segment(R.offset, R.modes()), &K, samples);
+        corotational_region(m, R, b.q.segment(R.offset, R.modes()), S.elastic.segment(R.offset, R.modes()), &K,
+                            region_samples(b.cubature.get(), r));
         S.Kt.block(R.offset, R.offset, R.modes(), R.modes()) = K;
     }
     const double al = b.desc.alpha, be = b.desc.beta;

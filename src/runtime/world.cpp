@@ -753,9 +753,8 @@ Result<BodyStats> World::stats(BodyId id) const {
         if (b->desc.nonlinear && R.kind == RegionKind::Deformable && R.modes() > 0) {
             Eigen::VectorXd f(R.modes());  // the co-rotational energy of its tets (or its cubature's)
             const size_t r = static_cast<size_t>(&R - m.regions.data());
-            const rt::ElementSamples* samples =
-                b->cubature && !(*b->cubature)[r].samples.empty() ? &(*b->cubature)[r].samples : nullptr;
-            s.elastic_energy += rt::corotational_region(m, R, b->q.segment(R.offset, R.modes()), f, nullptr, samples);
+            s.elastic_energy += rt::corotational_region(m, R, b->q.segment(R.offset, R.modes()), f, nullptr,
+                                                        rt::region_samples(b->cubature.get(), r));
         } else {
             s.elastic_energy += 0.5 * (R.eigenvalues.array() * b->q.segment(R.offset, R.modes()).array().square()).sum();
         }
