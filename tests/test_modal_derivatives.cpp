@@ -463,6 +463,7 @@ TEST_CASE("scene: \"deformation\" and \"modal_derivatives\" parse; bad values an
                           Tier{R"("deformation": "nonlinear")", false, true}, Tier{R"("warping": false)", false, false},
                           Tier{R"("warping": true)", true, false}, Tier{"", true, false},
                           Tier{R"("deformation": "nonlinear", "warping": false)", false, true},
+                          Tier{R"("deformation": "nonlinear", "warping": true)", true, true},
                           Tier{R"("deformation": "linear", "warping": false)", false, false},
                           Tier{R"("deformation": "warped", "warping": true)", true, false}}) {
         CAPTURE(t.json);
@@ -485,7 +486,6 @@ TEST_CASE("scene: \"deformation\" and \"modal_derivatives\" parse; bad values an
     };
     expect_error(scene(R"("deformation": "linear", "warping": true)", ""),
                  {"scene.json: simulation.warping: disagrees with simulation.deformation", "'linear'"});
-    expect_error(scene(R"("deformation": "nonlinear", "warping": true)", ""), {"simulation.warping: disagrees"});
     expect_error(scene(R"("warping": false, "deformation": "warped")", ""), {"simulation.warping: disagrees", "'warped'"});
     expect_error(scene(R"("deformation": "plastic")", ""),
                  {"simulation.deformation: expected \"linear\" or \"warped\" or \"nonlinear\", got 'plastic'"});

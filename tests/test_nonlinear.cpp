@@ -9,6 +9,7 @@
 #include <cmath>
 
 #include "hybridmodal/reference.hpp"
+#include "hybridmodal/warping.hpp"
 #include "runtime/cubature.hpp"
 #include "runtime/nonlinear_force.hpp"
 #include "test_util.hpp"
@@ -93,6 +94,55 @@ TEST_CASE("nonlinear tier: the reduced force is the projected reference force; t
     CHECK((f + lam * dq).norm() <= 1e-4 * (lam * dq).norm());
 }
 
+TEST_CASE("nonlinear tier, rotation-aware kinematics: the force is the reference force through dx/dq of the warped positions") {
+    // x(q) = X + W(Psi q) Phi q (the warped tier's kinematics). The reduced force must be
+    // sum_i (dx_i/dq)^T f_ref,i with f_ref the full-space reference's force at x(q) and dx/dq
+    // by central differences of the kinematics: the force is then -dE/dq, conservative.
+    const auto mesh = hmtest::box_mesh(4, 1, 1, 0.8, 0.2, 0.2);
+    const auto model = soft_bar(12, false, mesh);
+    const auto& R = model->regions[0];
+    const int k = R.modes();
+    auto ref = reference_of(mesh, 0);
+    auto rng = hmtest::rng("nonlinear warped force");
+    std::normal_distribution<double> nd(0, 1);
+    const int n = static_cast<int>(mesh.nodes.size());
+    auto positions = [&](const Eigen::VectorXd& q) {
+        Eigen::VectorXd x(3 * n);
+        for (int i = 0; i < n; ++i) x.segment<3>(3 * i) = mesh.nodes[i];
+        for (int l = 0; l < R.local_nodes(); ++l) {
+            const Eigen::Vector3d uL = R.phi.middleRows(3 * l, 3) * q, w = R.psi.middleRows(3 * l, 3) * q;
+            x.segment<3>(3 * R.nodes[l]) += hm::warp::apply_W<double>(w, uL);
+        }
+        return x;
+    };
+    double worst_rot = 0;
+    for (int trial = 0; trial < 4; ++trial) {
+        Eigen::VectorXd q(k);
+        for (int j = 0; j < k; ++j) q[j] = nd(rng);
+        q *= 0.25 * model->bbox_diagonal / displacements(*model, q).cwiseAbs().maxCoeff();
+        for (int l = 0; l < R.local_nodes(); ++l) worst_rot = std::max(worst_rot, (R.psi.middleRows(3 * l, 3) * q).norm());
+        Eigen::VectorXd f(k), f_lin(k);
+        Eigen::MatrixXd K;
+        const double E = hm::rt::corotational_region(*model, R, q, f, &K, nullptr, true);
+        hm::rt::corotational_region(*model, R, q, f_lin, nullptr, nullptr, false);
+        const Eigen::VectorXd fe = ref.elastic_force(positions(q));
+        Eigen::VectorXd fp(k);
+        const double eps = 1e-6;
+        for (int j = 0; j < k; ++j) {
+            Eigen::VectorXd qp = q, qm = q;
+            qp[j] += eps, qm[j] -= eps;
+            fp[j] = ((positions(qp) - positions(qm)) / (2 * eps)).dot(fe);
+        }
+        CAPTURE(trial);
+        CHECK((f - fp).norm() <= 1e-6 * fp.norm());
+        CHECK((f - f_lin).norm() > 1e-3 * f.norm());  // the kinematics matter at these rotations
+        CHECK(E > 0);
+        CHECK((K - K.transpose()).norm() <= 1e-12 * K.norm());
+    }
+    MESSAGE("rotation-aware force vs the reference through finite-difference dx/dq; largest node rotation " << worst_rot << " rad");
+    CHECK(worst_rot > 0.3);
+}
+
 TEST_CASE("nonlinear tier: with every mode it is the full-space co-rotational reference, step for step") {
     // A soft clamped bar flopping down under gravity (its tip swings 0.91 m down from a 0.8 m
     // bar, far beyond small deflection): with the whole basis, the reduced linearly implicit step is
@@ -151,15 +201,12 @@ TEST_CASE("nonlinear tier: with every mode it is the full-space co-rotational re
     CHECK(st->elastic_energy > 0);
 }
 
-TEST_CASE("nonlinear tier: refused with warping on, with rigid regions, and set_warping cannot turn it on") {
+TEST_CASE("nonlinear tier: rigid regions need the rotation-aware kinematics, and set_warping cannot change them") {
     const auto mesh = hmtest::box_mesh(4, 1, 1, 0.8, 0.2, 0.2);
     const auto model = soft_bar(8, false, mesh);
     hm::World world(hm::WorldDesc{Eigen::Vector3d(0, -9.81, 0), nullptr, 1, {}});
     hm::BodyDesc d;
-    d.nonlinear = true;  // warping still on
-    auto b = world.create_body(model, d);
-    REQUIRE_FALSE(b.is_ok());
-    CHECK(b.message().find("warping") != std::string::npos);
+    d.nonlinear = true;
     const auto hybrid = hmtest::share(hm::bake(hmtest::box_mesh(8, 2, 2, 1.0, 0.2, 0.2), nullptr, hmtest::hybrid_bar_scene(8, -1)));
     d.warping = false;
     auto bh = world.create_body(hybrid, d);
@@ -169,6 +216,11 @@ TEST_CASE("nonlinear tier: refused with warping on, with rigid regions, and set_
     REQUIRE(ok.is_ok());
     auto st = world.set_warping(*ok, true);
     CHECK_FALSE(st.is_ok());
+    d.warping = true;
+    auto bw = world.create_body(hybrid, d);
+    REQUIRE(bw.is_ok());
+    CHECK_FALSE(world.set_warping(*bw, false).is_ok());
+    CHECK(world.set_warping(*bw, true).is_ok());
     REQUIRE(world.step(0.01).is_ok());
 }
 

@@ -94,9 +94,13 @@ struct BodyDesc {
     double alpha = 0.0;   ///< Rayleigh mass damping [1/s]
     double beta = 0.0;    ///< Rayleigh stiffness damping [s]
     bool warping = true;  ///< false: pure linear modal dynamics (rigid regions linear too)
-    /// The nonlinear tier (needs warping = false): the deformable regions' elastic forces and
-    /// tangent are the exact co-rotational ones of their tets at x = X + Phi q, projected on the
-    /// basis (a model baked with modal derivatives spans large bending; docs/ACCURACY.md).
+    /// The nonlinear tier: the deformable regions' elastic forces and tangent are the exact
+    /// co-rotational ones of their tets, projected on the basis (a model baked with modal
+    /// derivatives spans large bending; docs/ACCURACY.md). Its kinematics follow `warping`:
+    /// false, x = X + Phi q (converges to the full-space solver as the basis grows; no rigid
+    /// regions); true, the rotation-aware x = X + W(Psi q) Phi q of the warped tier, with its
+    /// exact rigid regions, forces taken through the exact Jacobian (still -dE/dq).
+    /// Chosen at create_body (set_warping then refuses a change).
     bool nonlinear = false;
     /// Nonlinear tier: the elastic forces are summed over a cubature, a few tets per region with
     /// weights that reproduce the region's reduced forces on training poses to this relative

@@ -47,7 +47,7 @@ void nnls(const Eigen::MatrixXd& G, const Eigen::VectorXd& c, std::vector<int>& 
 
 }  // namespace
 
-std::vector<RegionCubature> build_cubature(const Model& m, double tolerance, int max_samples, uint64_t seed) {
+std::vector<RegionCubature> build_cubature(const Model& m, double tolerance, int max_samples, uint64_t seed, bool warped) {
     std::vector<RegionCubature> out(m.regions.size());
     std::mt19937_64 rng(seed);
     std::normal_distribution<double> nd(0, 1);
@@ -71,7 +71,7 @@ std::vector<RegionCubature> build_cubature(const Model& m, double tolerance, int
             q *= kScale[p % 4] * diag / umax;
             for (int e = 0; e < ne; ++e) {
                 g.setZero();
-                add_element_force(m, R, R.elements[static_cast<size_t>(e)], q, 1.0, g);
+                add_element_force(m, R, R.elements[static_cast<size_t>(e)], q, 1.0, g, warped);
                 A.block(p * k, e, k, 1) = g;
             }
             const double bn = A.middleRows(p * k, k).rowwise().sum().norm();

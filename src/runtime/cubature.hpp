@@ -19,8 +19,10 @@ struct RegionCubature {
 /// Per region of m. tolerance: the relative training error to reach (> 0); max_samples caps
 /// the tets per region (0: no cap but the region's count). Deterministic for a seed. Training
 /// poses: random modal coordinates (vibration modes, amplitude ~ 1/sqrt(eigenvalue)) scaled so
-/// the largest node displacement is 2 % to 35 % of the model's diagonal.
-std::vector<RegionCubature> build_cubature(const Model& m, double tolerance, int max_samples = 0, uint64_t seed = 1);
+/// the largest node displacement is 2 % to 35 % of the model's diagonal. warped: the forces of the
+/// rotation-aware kinematics (corotational_region's `warped`), which the cubature then matches.
+std::vector<RegionCubature> build_cubature(const Model& m, double tolerance, int max_samples = 0, uint64_t seed = 1,
+                                           bool warped = false);
 
 /// The sample tets of region r for corotational_region: null (every tet) without a cubature
 /// or where it has none for the region.

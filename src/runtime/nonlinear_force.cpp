@@ -4,10 +4,15 @@
 // stiffness acts as (K_e y)_a = V sigma(H) g_a, sigma(H) = mu (H + H^T) + lambda tr(H) I (the
 // linear tet of fem::tet_stiffness written without its 12 x 12 matrix). So the force on node a
 // is -V R sigma(H) g_a, and the tangent's columns are the same map applied to R^T Phi_b.
+//
+// With warped kinematics (rotation-aware: x_a = X_a + W(Psi_a q) Phi_a q, the backends' maths)
+// Phi_a becomes the node's exact Jacobian J_a = dx_a/dq = W Phi_a + dW/dw(w, Phi_a q) Psi_a, so
+// the force is still -dE/dq (conservative) and the tangent is its Gauss-Newton form J^T K J.
 #include "runtime/nonlinear_force.hpp"
 
 #include <Eigen/Dense>
 
+#include "hybridmodal/warping.hpp"
 #include "model/polar.hpp"
 
 namespace hm::rt {
@@ -20,12 +25,32 @@ struct ElementState {
     double energy = 0;  // V (mu |sym H|^2 + lambda/2 tr(H)^2) [J]
 };
 
-ElementState element_state(const Model& m, const RegionModel& Rg, const TetElement& e, const Eigen::Ref<const Eigen::VectorXd>& q) {
+using NodeRows = Eigen::Matrix<double, 3, Eigen::Dynamic>;
+
+// Node a's position and its rows of dx/dq (J[a], 3 x k): Phi_a, or with warping the exact
+// Jacobian of X + W(Psi_a q) Phi_a q.
+Eigen::Vector3d node_state(const Model& m, const RegionModel& Rg, int l, const Eigen::Ref<const Eigen::VectorXd>& q, bool warped,
+                           NodeRows& J) {
+    const Eigen::Vector3d X = m.rest_positions[Rg.nodes[l]];
+    const auto phi = Rg.phi.middleRows(3 * l, 3);
+    const Eigen::Vector3d uL = phi * q;
+    if (!warped) {
+        J = phi;
+        return X + uL;
+    }
+    const auto psi = Rg.psi.middleRows(3 * l, 3);
+    const Eigen::Vector3d w = psi * q;
+    J.noalias() = warp::W<double>(w) * phi;
+    J.noalias() += warp::dW_dw<double>(w, uL) * psi;
+    return X + warp::apply_W<double>(w, uL);
+}
+
+ElementState element_state(const Model& m, const RegionModel& Rg, const TetElement& e, const Eigen::Ref<const Eigen::VectorXd>& q,
+                           bool warped, NodeRows* J) {
     ElementState s;
     s.F.setZero();
     for (int a = 0; a < 4; ++a) {
-        const int l = e.local[a];
-        const Eigen::Vector3d x = m.rest_positions[Rg.nodes[l]] + Rg.phi.middleRows(3 * l, 3) * q;
+        const Eigen::Vector3d x = node_state(m, Rg, e.local[a], q, warped, J[a]);
         s.F += x * e.g.row(a);
     }
     s.R = fem::polar_rotation(s.F);
@@ -40,14 +65,15 @@ ElementState element_state(const Model& m, const RegionModel& Rg, const TetEleme
 }  // namespace
 
 void add_element_force(const Model& m, const RegionModel& R, const TetElement& e, const Eigen::Ref<const Eigen::VectorXd>& q,
-                       double w, Eigen::Ref<Eigen::VectorXd> f) {
-    const ElementState s = element_state(m, R, e, q);
+                       double w, Eigen::Ref<Eigen::VectorXd> f, bool warped) {
+    NodeRows J[4];
+    const ElementState s = element_state(m, R, e, q, warped, J);
     const Eigen::Matrix3d RS = w * e.volume * s.R * s.sigma;
-    for (int a = 0; a < 4; ++a) f.noalias() -= R.phi.middleRows(3 * e.local[a], 3).transpose() * (RS * e.g.row(a).transpose());
+    for (int a = 0; a < 4; ++a) f.noalias() -= J[a].transpose() * (RS * e.g.row(a).transpose());
 }
 
 double corotational_region(const Model& m, const RegionModel& R, const Eigen::Ref<const Eigen::VectorXd>& q,
-                           Eigen::Ref<Eigen::VectorXd> f, Eigen::MatrixXd* K, const ElementSamples* samples) {
+                           Eigen::Ref<Eigen::VectorXd> f, Eigen::MatrixXd* K, const ElementSamples* samples, bool warped) {
     const int k = R.modes();
     f.setZero();
     if (K) K->setZero(k, k);
@@ -62,17 +88,17 @@ double corotational_region(const Model& m, const RegionModel& R, const Eigen::Re
     Eigen::MatrixXd S;
     if (K) S.resize(6 * static_cast<Eigen::Index>(n), k);
     const double r2 = std::sqrt(0.5), r6 = std::sqrt(1.0 / 6.0), r3 = std::sqrt(1.0 / 3.0);
-    Eigen::Matrix<double, 3, Eigen::Dynamic> P[4];
-    for (auto& p : P) p.resize(3, k);
+    NodeRows P[4], J[4];
+    for (int a = 0; a < 4; ++a) P[a].resize(3, k), J[a].resize(3, k);
     for (size_t i = 0; i < n; ++i) {
         const TetElement& e = R.elements[samples ? static_cast<size_t>((*samples)[i].first) : i];
         const double w = samples ? (*samples)[i].second : 1.0;
-        const ElementState st = element_state(m, R, e, q);
+        const ElementState st = element_state(m, R, e, q, warped, J);
         energy += w * st.energy;
         const Eigen::Matrix3d RS = w * e.volume * st.R * st.sigma;
-        for (int a = 0; a < 4; ++a) f.noalias() -= R.phi.middleRows(3 * e.local[a], 3).transpose() * (RS * e.g.row(a).transpose());
+        for (int a = 0; a < 4; ++a) f.noalias() -= J[a].transpose() * (RS * e.g.row(a).transpose());
         if (!K) continue;
-        for (int a = 0; a < 4; ++a) P[a].noalias() = st.R.transpose() * R.phi.middleRows(3 * e.local[a], 3);
+        for (int a = 0; a < 4; ++a) P[a].noalias() = st.R.transpose() * J[a];
         const double c = std::sqrt(2 * w * e.volume);
         const double sd = c * std::sqrt(e.mu), st3 = c * std::sqrt(e.mu + 1.5 * e.lambda), ss = c * std::sqrt(2 * e.mu);
         const auto r0 = 6 * static_cast<Eigen::Index>(i);

@@ -21,10 +21,12 @@
 // constraints), up to BodyDesc::max_constraint_iterations passes. The reported residual
 // is that reconstructed miss. Without warping the rows are exact: one pass, as before.
 //
-// The nonlinear tier (BodyDesc::nonlinear; warping off, so the rows are the linear ones): K q0
-// becomes the exact co-rotational elastic force -f_el(q0) of the region's tets and K the tangent
-// K_t(q0) (nonlinear_force.hpp), so A is dense: one linearly implicit step as the full-space
-// reference takes, A^-1 applied through its Cholesky factor, rebuilt every step.
+// The nonlinear tier (BodyDesc::nonlinear): K q0 becomes the exact co-rotational elastic force
+// -f_el(q0) of the region's tets and K the tangent K_t(q0) (nonlinear_force.hpp), so A is dense:
+// one linearly implicit step as the full-space reference takes, A^-1 applied through its Cholesky
+// factor, rebuilt every step. With linear kinematics (warping off) the rows are the linear ones;
+// with the rotation-aware kinematics (warping on) everything else is the warped tier's: the
+// nonlinear rows, exact rigid regions and the consistent projection of gravity.
 #include <Eigen/Dense>
 #include <Eigen/QR>
 #include <algorithm>
@@ -67,7 +69,7 @@ Status ensure_dense(Body& b, double h) {
         if (R.modes() == 0 || R.kind != RegionKind::Deformable) continue;
         const size_t r = static_cast<size_t>(&R - m.regions.data());
         corotational_region(m, R, b.q.segment(R.offset, R.modes()), S.elastic.segment(R.offset, R.modes()), &K,
-                            region_samples(b.cubature.get(), r));
+                            region_samples(b.cubature.get(), r), b.desc.warping);
         S.Kt.block(R.offset, R.offset, R.modes(), R.modes()) = K;
     }
     const double al = b.desc.alpha, be = b.desc.beta;

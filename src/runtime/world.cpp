@@ -34,6 +34,7 @@ struct World::Impl {
     struct CubatureEntry {
         std::weak_ptr<const Model> model;
         double tolerance = 0;
+        bool warped = false;  ///< trained on the rotation-aware kinematics
         std::shared_ptr<const std::vector<rt::RegionCubature>> cubature;
     };
     std::vector<CubatureEntry> cubatures;
@@ -185,13 +186,14 @@ Result<BodyId> World::create_body(ModelPtr model, const BodyDesc& desc) {
         return Result<BodyId>::failure("create_body: constraint_tolerance must be finite and > 0");
     if (auto st = check_movable(*model); !st) return Result<BodyId>::failure("create_body: " + st.message());
     if (desc.nonlinear) {
-        if (desc.warping)
-            return Result<BodyId>::failure("create_body: nonlinear needs warping = false (the nonlinear tier's "
-                                           "kinematics are x = X + Phi q; its forces carry the rotations)");
-        for (const auto& R : model->regions)
-            if (R.kind == RegionKind::Rigid)
-                return Result<BodyId>::failure("create_body: nonlinear: the model has a rigid region ('" + R.name +
-                                               "'); rigid regions are not in the nonlinear tier yet (use warped)");
+        // Linear kinematics (x = X + Phi q) cannot carry a rigid region's exact motion; the
+        // rotation-aware kinematics (warping on) are the warped tier's, rigid parts included.
+        if (!desc.warping)
+            for (const auto& R : model->regions)
+                if (R.kind == RegionKind::Rigid)
+                    return Result<BodyId>::failure("create_body: nonlinear with warping = false: the model has a rigid region ('" +
+                                                   R.name + "'), which linear kinematics cannot move rigidly (use the "
+                                                   "nonlinear tier with warping = true, its rotation-aware kinematics)");
         if (!std::isfinite(desc.cubature_tolerance) || desc.cubature_tolerance < 0 || desc.cubature_tolerance >= 1)
             return Result<BodyId>::failure("create_body: cubature_tolerance must be in [0, 1) (got " +
                                            std::to_string(desc.cubature_tolerance) + ")");
@@ -208,10 +210,11 @@ Result<BodyId> World::create_body(ModelPtr model, const BodyDesc& desc) {
         auto& cache = impl_->cubatures;
         std::erase_if(cache, [](const Impl::CubatureEntry& e) { return e.model.expired(); });
         for (const auto& e : cache)
-            if (e.model.lock() == b.model && e.tolerance == desc.cubature_tolerance) b.cubature = e.cubature;
+            if (e.model.lock() == b.model && e.tolerance == desc.cubature_tolerance && e.warped == desc.warping) b.cubature = e.cubature;
         if (!b.cubature) {
-            b.cubature = std::make_shared<const std::vector<rt::RegionCubature>>(rt::build_cubature(*b.model, desc.cubature_tolerance));
-            cache.push_back({b.model, desc.cubature_tolerance, b.cubature});
+            b.cubature = std::make_shared<const std::vector<rt::RegionCubature>>(
+                rt::build_cubature(*b.model, desc.cubature_tolerance, 0, 1, desc.warping));
+            cache.push_back({b.model, desc.cubature_tolerance, desc.warping, b.cubature});
         }
     }
     auto rigid = rt::build_rigid_maps(*b.model);
@@ -281,9 +284,10 @@ Status World::set_transform(BodyId id, const Eigen::Isometry3d& T) {
 Status World::set_warping(BodyId id, bool on) {
     auto* b = impl_->get(id);
     if (!b) return Status::error("set_warping: " + bad_body(id));
-    if (on && b->desc.nonlinear)
-        return Status::error("set_warping: the body is in the nonlinear tier (its kinematics stay linear; the tier "
-                             "is chosen at create_body)");
+    if (b->desc.nonlinear && on != b->desc.warping)
+        return Status::error(std::string("set_warping: the body is in the nonlinear tier with ") +
+                             (b->desc.warping ? "rotation-aware" : "linear") +
+                             " kinematics, chosen at create_body (its cubature is trained on them)");
     b->desc.warping = on;
     rt::wake(*b);
     return Status::ok();
@@ -754,7 +758,7 @@ Result<BodyStats> World::stats(BodyId id) const {
             Eigen::VectorXd f(R.modes());  // the co-rotational energy of its tets (or its cubature's)
             const size_t r = static_cast<size_t>(&R - m.regions.data());
             s.elastic_energy += rt::corotational_region(m, R, b->q.segment(R.offset, R.modes()), f, nullptr,
-                                                        rt::region_samples(b->cubature.get(), r));
+                                                        rt::region_samples(b->cubature.get(), r), b->desc.warping);
         } else {
             s.elastic_energy += 0.5 * (R.eigenvalues.array() * b->q.segment(R.offset, R.modes()).array().square()).sum();
         }
