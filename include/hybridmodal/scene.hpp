@@ -96,7 +96,9 @@ struct SimulationDesc {
     Eigen::Vector3d gravity{0, -9.81, 0};   ///< [m/s^2]
     bool warping = true;
     /// "deformation": "linear" (warping false), "warped" (the paper, default) or "nonlinear":
-    /// exact co-rotational elastic forces in the basis, x = X + Phi q (warping false; docs/ACCURACY.md).
+    /// exact co-rotational elastic forces in the basis (docs/ACCURACY.md), with x = X + Phi q
+    /// (warping false, the default there) or the rotation-aware warped kinematics ("warping": true,
+    /// which rigid regions need; BodyDesc::nonlinear).
     bool nonlinear = false;
     /// "cubature": the nonlinear tier's cubature tolerance (BodyDesc::cubature_tolerance; 0 =
     /// every tet), in [0, 1).

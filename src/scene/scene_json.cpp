@@ -193,14 +193,21 @@ SimulationDesc parse_simulation(const Value& v) {
     if (const auto g = o.get("gravity")) s.gravity = vec3(*g);
     if (const auto w = o.get("warping")) s.warping = boolean(*w);
     // "deformation": "linear" | "warped" | "nonlinear" -> (warping, nonlinear); "warping" alone
-    // keeps its meaning (false: linear); both given must agree.
+    // keeps its meaning (false: linear). With "linear" or "warped" both given must agree; with
+    // "nonlinear", "warping" picks its kinematics (false, the default: x = X + Phi q; true: the
+    // rotation-aware warped kinematics, which rigid regions need).
     if (const auto d = o.get("deformation")) {
         const size_t tier = choice(*d, {"linear", "warped", "nonlinear"});
-        const bool warp = tier == 1;
-        if (const auto w = o.get("warping"); w && s.warping != warp)
-            fail(w->path, std::string("disagrees with ") + d->path + " = " + squote(string(*d)) + " (which means warping " +
-                              (warp ? "true" : "false") + "); give one of them");
-        s.warping = warp;
+        const auto w = o.get("warping");
+        if (tier == 2) {
+            s.warping = w && s.warping;
+        } else {
+            const bool warp = tier == 1;
+            if (w && s.warping != warp)
+                fail(w->path, std::string("disagrees with ") + d->path + " = " + squote(string(*d)) + " (which means warping " +
+                                  (warp ? "true" : "false") + "); give one of them");
+            s.warping = warp;
+        }
         s.nonlinear = tier == 2;
     }
     if (const auto c = o.get("cubature")) {
