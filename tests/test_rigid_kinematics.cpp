@@ -7,6 +7,7 @@
 
 #include <Eigen/Dense>
 #include <cmath>
+#include <chrono>
 #include <cstdio>
 
 #include "hybridmodal/reference.hpp"
@@ -189,11 +190,12 @@ struct TipRun {
 constexpr double kDt = 0.01, kTurnTime = 1.0;
 constexpr int kSteps = 200, kEvery = 10;
 
-TipRun run_reduced(const hm::ModelPtr& model, RigidKinematics kin, double alpha, double kTurn) {
+TipRun run_reduced(const hm::ModelPtr& model, RigidKinematics kin, double alpha, double kTurn, bool nonlinear = false) {
     hm::World world;
     hm::BodyDesc bd;
     bd.rigid_kinematics = kin;
     bd.alpha = alpha;
+    bd.nonlinear = nonlinear;  // with warping on: the rotation-aware nonlinear tier
     auto body = world.create_body(model, bd);
     REQUIRE_MESSAGE(body.is_ok(), body.message());
     const int tip = region_index(*model, "tip");
@@ -202,6 +204,7 @@ TipRun run_reduced(const hm::ModelPtr& model, RigidKinematics kin, double alpha,
     TipRun out;
     std::vector<Eigen::Vector3d> x;
     const auto& nodes = model->regions[tip].nodes;
+    const auto t0 = std::chrono::steady_clock::now();
     for (int s = 1; s <= kSteps; ++s) {
         const double t1 = s * kDt;
         REQUIRE(world.set_constraint_target(*c, Eigen::Vector3d(kTurn * smoothstep(t1 / kTurnTime), 0, 0)).is_ok());
@@ -217,6 +220,7 @@ TipRun run_reduced(const hm::ModelPtr& model, RigidKinematics kin, double alpha,
             out.max_distortion = std::max(out.max_distortion, rigid_distortion(x, model->rest_positions, own_nodes(*model, tip)));
         }
     }
+    out.step_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() / kSteps;
     return out;
 }
 
@@ -225,13 +229,15 @@ TipRun run_reduced(const hm::ModelPtr& model, RigidKinematics kin, double alpha,
 struct TipCase {
     std::vector<Eigen::Vector3d> ref, exact, warped;
     std::vector<std::vector<Eigen::Vector3d>> ref_nodes;
-    TipRun ex, wa;
+    TipRun ex, wa, nl;  // nl: the nonlinear tier (rotation-aware kinematics), when asked
     Eigen::Vector3d rest;
     double diag = 0;
 };
 
 // The case run three ways with the tip turned by `kTurn` [rad] over the first second.
-TipCase run_tip_case(double kTurn) {
+// nonlinear: also the nonlinear tier on the same case, the flesh baked with the derivatives of
+// its first `derivatives` modes.
+TipCase run_tip_case(double kTurn, bool nonlinear = false, int derivatives = 9) {
     // The case of the issue: soft clamped bar, heavy rigid tip, gravity, the tip turned by pi
     // about the bar's axis (x) over 1 s by an orientation-only constraint (free to translate).
     const double E = std::getenv("HM_RK_E") ? std::atof(std::getenv("HM_RK_E")) : 1e6, alpha = 2.0;
@@ -278,6 +284,13 @@ TipCase run_tip_case(double kTurn) {
     TipCase out;
     out.ex = run_reduced(model, RigidKinematics::Exact, alpha, kTurn);
     out.wa = run_reduced(model, RigidKinematics::Warped, alpha, kTurn);
+    if (nonlinear) {
+        auto sn = scene;
+        sn.regions[0].modal_derivatives = derivatives;
+        sn.simulation.nonlinear = true;
+        const auto model_nl = hmtest::share(hm::bake(mesh, nullptr, sn));
+        out.nl = run_reduced(model_nl, RigidKinematics::Exact, alpha, kTurn, true);
+    }
     out.ref = ref_tip, out.exact = out.ex.tip, out.warped = out.wa.tip;
     out.ref_nodes = ref_nodes;
     out.rest = mean_of(model->rest_positions, tip_nodes);
@@ -360,6 +373,56 @@ TEST_CASE("rigid kinematics: a sagging bar's rigid tip turned by pi hangs where 
     MESSAGE("whole-body rms error vs reference (% of diag): turned by pi: exact " << 100 * body_exact << ", warped "
             << 100 * body_warped << "; not turned (flesh alone) " << 100 * body_still);
     CHECK(body_exact < body_warped);
+}
+
+// Per sample (every 0.1 s): rms over every node / diag; the worst sample.
+double worst_sample_rms(const std::vector<std::vector<Eigen::Vector3d>>& a, const std::vector<std::vector<Eigen::Vector3d>>& r,
+                        double diag, std::vector<double>* each = nullptr) {
+    double worst = 0;
+    for (size_t f = 0; f < a.size(); ++f) {
+        double s = 0;
+        for (size_t i = 0; i < a[f].size(); ++i) s += (a[f][i] - r[f][i]).squaredNorm();
+        const double e = std::sqrt(s / static_cast<double>(a[f].size())) / diag;
+        if (each) each->push_back(e);
+        worst = std::max(worst, e);
+    }
+    return worst;
+}
+
+TEST_CASE("nonlinear tier, rotation-aware kinematics: the heavy rigid tip turned by pi stays rigid, tied, and hangs") {
+    // The nonlinear tier with warped kinematics (its exact co-rotational forces through dx/dq of
+    // X + W(Psi q) Phi q; the flesh baked with the derivatives of 9 modes) on the case above. The
+    // rigid tip must stay exactly rigid with the interface rows held, and hang like the
+    // reference's: below its rest height once sagged, without the paper's orbit. Its error against
+    // the reference at every 0.1 s is reported (docs/ACCURACY.md): the exact energy of the warped
+    // positions locks, so this tier does not beat the warped tier's flesh here.
+    const TipCase tc = run_tip_case(M_PI, true);
+    const double diag = tc.diag;
+    std::vector<double> e_nl, e_ex;
+    const double worst_nl = worst_sample_rms(tc.nl.nodes, tc.ref_nodes, diag, &e_nl);
+    const double worst_ex = worst_sample_rms(tc.ex.nodes, tc.ref_nodes, diag, &e_ex);
+    for (size_t i = 0; i < e_nl.size(); ++i)
+        std::printf("t %.1f  whole-body rms vs reference: nonlinear %.2f %%, warped (exact rigid) %.2f %%\n", (i + 1) * kEvery * kDt,
+                    100 * e_nl[i], 100 * e_ex[i]);
+    double rise = -1e9, side_nl = 0, side_paper = 0;
+    bool sagged = false;
+    for (size_t i = 0; i < tc.ref.size(); ++i) {
+        sagged = sagged || tc.rest.y() - tc.nl.tip[i].y() > 0.05;
+        if (sagged) rise = std::max(rise, tc.nl.tip[i].y() - tc.rest.y());
+        side_nl = std::max(side_nl, std::abs(tc.nl.tip[i].z() - tc.ref[i].z()));
+        side_paper = std::max(side_paper, std::abs(tc.wa.tip[i].z() - tc.ref[i].z()));
+    }
+    MESSAGE("heavy tip turned by pi: worst whole-body rms over the 0.1 s samples: nonlinear " << 100 * worst_nl << " %, warped "
+            << 100 * worst_ex << " %; run rms nonlinear " << 100 * body_rms(tc.nl.nodes, tc.ref_nodes, diag) << " %, warped "
+            << 100 * body_rms(tc.ex.nodes, tc.ref_nodes, diag) << " %; sideways tip offset " << side_nl << " m (paper's rigid "
+            << side_paper << " m); step " << tc.nl.step_ms << " ms vs " << tc.ex.step_ms << " ms; rigid distortion "
+            << tc.nl.max_distortion << ", boundary residual " << tc.nl.max_boundary_residual << " m");
+    CHECK(tc.nl.max_distortion < 1e-12);
+    CHECK(tc.nl.max_boundary_residual < 1e-8 * diag);
+    CHECK(sagged);
+    CHECK(rise < 0);
+    CHECK(side_nl <= 0.5 * side_paper);
+    CHECK(std::isfinite(worst_nl));
 }
 
 TEST_CASE("rigid kinematics: a rigid part turned past 2 pi stays rigid, and turned back returns the body to rest") {
