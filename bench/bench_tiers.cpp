@@ -8,7 +8,9 @@
 // bounding-box diagonal; ms per frame: median of step + reconstruction (CPU backend, 1 thread).
 // --png DIR: per mesh, the RMS error against ms per frame of every row (log-log), one series per
 // tier, the reference's own step time in the notes (tiers_<mesh>.png).
-// usage: bench_tiers [--frames N] [--quick] [--png DIR]
+// --fine: also the bar on a 4x finer mesh (3,969 nodes, 18,432 tets), at 50 modes only, for the
+// frame-time ratio of the tiers where the reconstruction is a real asset's.
+// usage: bench_tiers [--frames N] [--quick] [--fine] [--png DIR]
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -91,6 +93,16 @@ Case bar(int frames) {
                      {{1.19, -1, -1}, {1.21, 1, 1}}, Eigen::Vector3d(0, 0, 1.0), frames);
 }
 
+// The same bar on cells of 0.025 m.
+Case bar_fine(int frames) {
+    Case c = bar(frames);
+    c.name = "bar-fine";
+    c.mesh = blocks({{0, 0, 0, 1.2, 0.2, 0.2}}, 0.025);
+    c.scene.actions[0].box = {{1.199, -1, -1}, {1.201, 1, 1}};
+    c.scene.actions[0].force /= 9;  // the same total push: 81 end-face nodes instead of 9
+    return c;
+}
+
 // A body 0.8 x 0.2 x 0.4 m on four 0.1 x 0.3 x 0.1 m legs (feet at y = 0, clamped), pushed
 // sideways on its back.
 Case creature(int frames) {
@@ -115,14 +127,15 @@ struct Tier {
 
 int main(int argc, char** argv) {
     int frames = 150;
-    bool quick = false;
+    bool quick = false, fine = false;
     std::string png;
     for (int i = 1; i < argc; ++i) {
         if (std::strcmp(argv[i], "--frames") == 0 && i + 1 < argc) frames = std::max(10, std::atoi(argv[++i]));
         else if (std::strcmp(argv[i], "--quick") == 0) quick = true;
+        else if (std::strcmp(argv[i], "--fine") == 0) fine = true;
         else if (std::strcmp(argv[i], "--png") == 0 && i + 1 < argc) png = argv[++i];
         else {
-            std::fprintf(stderr, "usage: bench_tiers [--frames N] [--quick] [--png DIR]\n");
+            std::fprintf(stderr, "usage: bench_tiers [--frames N] [--quick] [--fine] [--png DIR]\n");
             return 2;
         }
     }
@@ -134,10 +147,14 @@ int main(int argc, char** argv) {
         {"nonlinear, modes + derivatives of 9, cubature 1e-2", false, true, 9, 1e-2},
         {"nonlinear, modes + derivatives of 9, cubature 1e-3", false, true, 9, 1e-3},
         {"nonlinear, modes + derivatives of 9, every tet", false, true, 9, 0},
+        {"nonlinear, rotation-aware (warped) kinematics, derivatives of 9, cubature 1e-2", true, true, 9, 1e-2},
     };
     const std::vector<int> ks = quick ? std::vector<int>{10} : std::vector<int>{10, 20, 50};
     std::printf("| mesh | tier | modes | reduced coordinates | RMS error | worst node | ms/frame |\n|---|---|---:|---:|---:|---:|---:|\n");
-    for (const Case& base : {bar(frames), creature(frames)}) {
+    std::vector<Case> cases = {bar(frames), creature(frames)};
+    if (fine) cases.push_back(bar_fine(frames));
+    for (const Case& base : cases) {
+        const bool is_fine = base.name == "bar-fine";
         const eval::SceneCase c0 = eval::SceneCase::from_memory(base.scene, base.mesh, base.name);
         auto m0 = eval::bake_case(c0, eval::Knobs{}, nullptr);
         if (!m0) {
@@ -164,19 +181,22 @@ int main(int argc, char** argv) {
         plot.notes.push_back(std::to_string(base.mesh.nodes.size()) + " nodes, " + std::to_string(base.mesh.tets.size()) +
                              " tets; vs co-rotational FEM at the same dt");
         plot.notes.push_back("the reference itself: " + std::to_string(ref->median_step_ms) + " ms per step");
-        static constexpr uint32_t kColour[] = {0x7f7f7f, 0xd62728, 0xff7f0e, 0x2ca02c, 0x1f77b4, 0x9467bd, 0x17becf};
+        static constexpr uint32_t kColour[] = {0x7f7f7f, 0xd62728, 0xff7f0e, 0x2ca02c, 0x1f77b4, 0x9467bd, 0x17becf, 0xe377c2};
         for (size_t t = 0; t < tiers.size(); ++t) {
             cli::plot::Series sr;
             sr.label = tiers[t].label;
-            sr.rgb = kColour[t % 7];
+            sr.rgb = kColour[t % 8];
             sr.line = true;
             sr.marker = static_cast<int>(t % 4);
             plot.series.push_back(sr);
         }
 #endif
         std::fflush(stdout);
-        for (int k : ks)
+        for (int k : is_fine ? std::vector<int>{50} : ks)
             for (const Tier& t : tiers) {
+                if (is_fine && t.label.rfind("nonlinear, modes + derivatives of 9, cubature 1e-2", 0) != 0 && t.label != "warped (the paper)" &&
+                    t.label != "linear")
+                    continue;
                 SceneDesc s = base.scene;
                 s.regions[0].modes = k;
                 s.regions[0].modal_derivatives = t.derivatives;

@@ -176,8 +176,8 @@ Outcome run_case(const Case& k) {
     s.simulation.dt = k.dt;
     s.simulation.alpha = k.alpha;
     s.simulation.force_projection = k.projection;
-    s.simulation.warping = k.deformation == "warped";
-    s.simulation.nonlinear = k.deformation == "nonlinear";
+    s.simulation.warping = k.deformation == "warped" || k.deformation == "nonlinear-warped";
+    s.simulation.nonlinear = k.deformation.rfind("nonlinear", 0) == 0;
     s.simulation.gravity = k.gravity ? Eigen::Vector3d(0, -9.81, 0) : Eigen::Vector3d::Zero();
     const double ramp = 0.6 * k.steps * k.dt;
     if (hybrid) {
@@ -384,8 +384,8 @@ Outcome run_contact_case(const Case& k) {
     s.simulation.dt = k.dt;
     s.simulation.alpha = k.alpha;
     s.simulation.force_projection = k.projection;
-    s.simulation.warping = k.deformation == "warped";
-    s.simulation.nonlinear = k.deformation == "nonlinear";
+    s.simulation.warping = k.deformation == "warped" || k.deformation == "nonlinear-warped";
+    s.simulation.nonlinear = k.deformation.rfind("nonlinear", 0) == 0;
     const Eigen::Vector3d g(0, -9.81, 0);
     s.simulation.gravity = g;
     ColliderDesc ground;
@@ -728,9 +728,10 @@ void add_atlas(CLI::App& app, int& rc) {
                   "consistent (default) | rotated (the modal-warping paper's Phi^T R^T f), for every case")
         ->check(CLI::IsMember({"consistent", "rotated"}));
     c->add_option("--deformation", a->deformation,
-                  "warped (default, the paper) | linear | nonlinear (exact co-rotational forces, modal derivatives), "
-                  "for every case")
-        ->check(CLI::IsMember({"linear", "warped", "nonlinear"}));
+                  "warped (default, the paper) | linear | nonlinear (exact co-rotational forces, modal derivatives, "
+                  "linear kinematics) | nonlinear-warped (the same forces at the warped positions: rotation-aware "
+                  "kinematics, rigid regions allowed), for every case")
+        ->check(CLI::IsMember({"linear", "warped", "nonlinear", "nonlinear-warped"}));
     c->add_flag("--quiet", a->quiet, "no progress on stderr");
     c->callback([a, &rc] { rc = run_atlas(*a); });
 }
