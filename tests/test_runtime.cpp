@@ -215,7 +215,7 @@ TEST_CASE("Newmark: undamped, unforced energy drift below 1e-6 over 10,000 steps
             prev = e;
         }
         if (in == Integrator::Newmark) {
-            MESSAGE("Newmark relative energy drift over 10,000 steps (" << (kin == RigidKinematics::Exact ? "exact" : "warped")
+            MESSAGE("Newmark relative energy drift over 10,000 steps (" << std::string(kin == RigidKinematics::Exact ? "exact" : "warped")
                                                                      << " rigid kinematics): " << maxdrift);
             CHECK(maxdrift < (kin == RigidKinematics::Exact ? 2e-5 : 1e-6));
         } else {
