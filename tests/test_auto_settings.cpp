@@ -5,6 +5,8 @@
 // free end; the end moves ~3 cm, so the mode count, not warping, sets the error).
 #include <doctest/doctest.h>
 
+#include <map>
+
 #include <nlohmann/json.hpp>
 
 #include "hybridmodal/auto_settings.hpp"
@@ -174,7 +176,10 @@ TEST_CASE("cli: bench, tradeoff (+ --replot), autobake and atlas run and write w
         REQUIRE_MESSAGE(r.status == 0, r.out);
         std::ifstream f(js);
         const auto j = nlohmann::json::parse(f);
-        CHECK(j["rows"].size() >= 12);  // baseline, 2 modes, 4 dt, 2 integrators, 2 masses, 2 paths, 2 warping
+        CHECK(j["rows"].size() >= 13);  // baseline, 2 modes, 4 dt, 2 integrators, 2 masses, 2 paths, 2 warping, nonlinear
+        bool nonlinear_row = false;
+        for (const auto& row : j["rows"]) nonlinear_row = nonlinear_row || (row["knob"] == "deformation" && row["value"] == "nonlinear");
+        CHECK(nonlinear_row);
         for (const auto& row : j["rows"]) CHECK(row["ok"].get<bool>());
         for (const char* p : {"_pareto.png", "_pareto_fine.png", "_modes.png"}) {
             const std::string png = dir + "/tradeoff_bar_cantilever" + p;
@@ -416,4 +421,60 @@ TEST_CASE("auto settings: the tier is a knob; an error budget warping cannot rea
     REQUIRE(off.is_ok());
     CHECK_FALSE(off->budget_met);
     CHECK(off->deformation == "warped");
+}
+
+TEST_CASE("auto settings: a model with a rigid region is measured in the nonlinear tier with the rotation-aware kinematics") {
+    // The hybrid bar (soft flesh, rigid block for x > 0.75) sagging under gravity. The search
+    // used to skip the nonlinear tier for rigid models (with linear kinematics create_body
+    // refuses them); with the rotation-aware kinematics it runs, and meets a budget warping
+    // floors above.
+    TetMesh mesh = hmtest::box_mesh(8, 2, 2, 1.0, 0.2, 0.2);
+    SceneDesc s = hmtest::hybrid_bar_scene(20, -1, 0.75, true);
+    s.simulation.dt = 0.01;
+    s.simulation.alpha = 1.0;
+    const SceneCase c = SceneCase::from_memory(s, mesh, "hybrid_bar");
+    AutoOptions o;
+    o.frames = 80;
+    o.timing_reps = 1;
+    o.sweep = {5, 10, 20};
+    o.tune_path = false;
+    o.tune_cap = false;
+    AutoBudget b;
+    b.error = 0.025;
+    auto ch = choose_settings(c, b, o);
+    REQUIRE_MESSAGE(ch.is_ok(), ch.message());
+    for (const auto& n : ch->notes) MESSAGE(n);
+    int nonlinear_failed = 0;
+    double warped_best = 1e300;
+    std::map<int, double> warped_boundary;
+    for (const auto& p : ch->points) {
+        MESSAGE(p.what << " " << p.deformation << " " << p.modes << " modes: ok " << p.ok << ", RMS " << p.rms << ", boundary "
+                       << p.boundary << ", " << p.ms << " ms");
+        if (p.deformation == "nonlinear" && !p.ok) ++nonlinear_failed;
+        if (p.deformation == "warped" && p.ok) warped_best = std::min(warped_best, p.rms), warped_boundary[p.modes] = p.boundary;
+    }
+    CHECK(nonlinear_failed == 0);
+    CHECK(warped_best > b.error);  // the scene's tier cannot
+    CHECK(ch->deformation == "nonlinear");
+    CHECK(ch->rotation_aware);
+    CHECK(ch->budget_met);
+    CHECK(ch->rms <= b.error);
+    // The interface holds no worse than in the warped tier at any swept mode count.
+    REQUIRE(warped_boundary.size() == 3);
+    for (const auto& [k, dev] : warped_boundary) CHECK(ch->boundary <= dev);
+    // The choice's JSON says how to ask for it.
+    const auto j = nlohmann::json::parse(to_json_text(*ch));
+    CHECK(j["choice"]["deformation"] == "nonlinear");
+    CHECK(j["choice"]["warping"] == true);
+    // Re-measured from scratch with the chosen knobs: the rotation-aware kinematics, and it
+    // still meets the budget.
+    REQUIRE(ch->knobs.nonlinear.has_value());
+    const SceneDesc applied = apply_knobs(c.scene, ch->knobs, nullptr);
+    CHECK(applied.simulation.nonlinear);
+    CHECK(applied.simulation.warping);
+    Evaluator ev(c, 80, 1);
+    REQUIRE(ev.init().is_ok());
+    const Measured again = ev.measure(ch->knobs, false);
+    REQUIRE_MESSAGE(again.ok, again.error);
+    CHECK(again.cmp.rms_mean <= b.error);
 }

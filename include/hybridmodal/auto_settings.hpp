@@ -43,9 +43,9 @@ struct AutoOptions {
     bool tune_cap = true;
     bool tune_path = true;
     /// Also measure the nonlinear tier (exact co-rotational forces, modal derivatives) over the
-    /// sweep when the scene's tier is linear or warped and the model has no rigid region: an error
-    /// budget the scene's tier cannot reach may be met there; under a frame budget it is chosen
-    /// when it fits with a lower error.
+    /// sweep when the scene's tier is linear or warped (with the rotation-aware kinematics when
+    /// the model has a rigid region): an error budget the scene's tier cannot reach may be met
+    /// there; under a frame budget it is chosen when it fits with a lower error.
     bool consider_nonlinear = true;
     std::function<void(const std::string&)> log;
 };
@@ -77,6 +77,7 @@ struct AutoChoice {
     double budget = 0;
     int modes = 0;               ///< per deformable region (the knob)
     std::string deformation;     ///< the tier chosen ("linear", "warped", "nonlinear"; knobs.nonlinear)
+    bool rotation_aware = false; ///< nonlinear with the rotation-aware (warped) kinematics (a model with a rigid region)
     int constrained_cap = -2;    ///< as Knobs::constrained_cap (-2: the scene's)
     EmbeddingPath path = EmbeddingPath::ThroughNodes;
     double rms = 0, max_node = 0, boundary = 0, ms = 0;  ///< measured at the choice

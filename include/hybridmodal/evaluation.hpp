@@ -62,8 +62,9 @@ struct Knobs {
     std::optional<Integrator> integrator;   ///< unset: the scene's
     std::optional<bool> lumped;             ///< unset: the scene's
     std::optional<bool> warping;            ///< unset: the scene's
-    /// The nonlinear tier (sets warping off; its models are baked with modal derivatives by
-    /// default, so it is part of the bake key); unset: the scene's.
+    /// The nonlinear tier (its models are baked with modal derivatives by default, so it is part
+    /// of the bake key); unset: the scene's. True sets its kinematics: `warping` when set, else
+    /// rotation-aware (warped) for a scene with a rigid region and linear otherwise.
     std::optional<bool> nonlinear;
     std::optional<RigidKinematics> rigid_kinematics;  ///< unset: the scene's (exact or the paper's warped form)
     EmbeddingPath path = EmbeddingPath::ThroughNodes;  ///< render path (ThroughNodes = tet nodes first)

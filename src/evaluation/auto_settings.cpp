@@ -74,7 +74,11 @@ Result<AutoChoice> choose_settings(const SceneCase& c, const AutoBudget& budget,
     auto tier_of = [&](const Measured& m) { return m.knobs.nonlinear && *m.knobs.nonlinear ? std::string("nonlinear") : scene_tier; };
     bool any_rigid = false;
     for (const auto& R : base.regions) any_rigid = any_rigid || R.kind == RegionKind::Rigid;
-    const bool try_nonlinear = o.consider_nonlinear && !c.scene.simulation.nonlinear && !any_rigid;
+    const bool try_nonlinear = o.consider_nonlinear && !c.scene.simulation.nonlinear;
+    // How to ask for the nonlinear tier (a model with a rigid region runs it with the
+    // rotation-aware kinematics, Knobs::nonlinear).
+    const std::string nl_how = any_rigid ? "\"deformation\": \"nonlinear\", \"warping\": true; BodyDesc::nonlinear and warping"
+                                         : "\"deformation\": \"nonlinear\", BodyDesc::nonlinear";
     auto point = [&](const std::string& what, const Measured& m, int k) {
         AutoPoint p;
         p.what = what;
@@ -159,7 +163,7 @@ Result<AutoChoice> choose_settings(const SceneCase& c, const AutoBudget& budget,
                 chose_nonlinear = true;
                 s << "; the nonlinear tier meets it at " << chosen << " modes (plus their modal derivatives): RMS "
                   << nl_by_k.at(chosen).cmp.rms_mean << " at " << nl_by_k.at(chosen).ms_per_frame
-                  << " ms/frame (create the bodies in that tier: \"deformation\": \"nonlinear\", BodyDesc::nonlinear)";
+                  << " ms/frame (create the bodies in that tier: " << nl_how << ")";
             } else if (try_nonlinear) {
                 s << "; the nonlinear tier does not either";
             }
@@ -211,7 +215,7 @@ Result<AutoChoice> choose_settings(const SceneCase& c, const AutoBudget& budget,
                 std::ostringstream s;
                 s << "the nonlinear tier fits the frame budget with a lower error: RMS " << nl_err << " at " << nl_best
                   << " modes (plus their modal derivatives) against " << have << " in the " << scene_tier
-                  << " tier (create the bodies in that tier: \"deformation\": \"nonlinear\", BodyDesc::nonlinear)";
+                  << " tier (create the bodies in that tier: " << nl_how << ")";
                 ch.notes.push_back(s.str());
                 chosen = nl_best;
                 chose_nonlinear = true;
@@ -263,6 +267,7 @@ Result<AutoChoice> choose_settings(const SceneCase& c, const AutoBudget& budget,
     }
     ch.modes = chosen;
     ch.deformation = tier_of(cur);
+    ch.rotation_aware = ch.deformation == "nonlinear" && any_rigid;
     ch.constrained_cap = cur.knobs.constrained_cap;
     ch.path = cur.knobs.path;
     ch.rms = cur.cmp.rms_mean;
@@ -293,6 +298,7 @@ nlohmann::json to_json(const AutoChoice& c) {
     j["budget"] = {{"kind", c.mode}, {"value", c.budget}, {"met", c.budget_met}};
     j["choice"] = {{"modes", c.modes},
                    {"deformation", c.deformation},
+                   {"warping", c.deformation == "nonlinear" ? c.rotation_aware : c.deformation == "warped"},
                    {"max_constrained_nodes", c.constrained_cap == -2   ? nlohmann::json("scene")
                                              : c.constrained_cap == -1 ? nlohmann::json(default_constrained_cap(c.modes))
                                                                        : nlohmann::json(c.constrained_cap)},

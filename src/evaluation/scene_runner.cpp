@@ -125,7 +125,11 @@ SceneDesc apply_knobs(const SceneDesc& scene, const Knobs& k, const Model* base)
     if (k.warping) s.simulation.warping = *k.warping;
     if (k.nonlinear) {
         s.simulation.nonlinear = *k.nonlinear;
-        if (*k.nonlinear) s.simulation.warping = false;
+        // The nonlinear tier's kinematics: linear (x = X + Phi q) unless the scene has a rigid
+        // region, which only the rotation-aware (warped) kinematics carry, or the knob says.
+        bool rigid = false;
+        for (const auto& R : s.regions) rigid = rigid || R.kind == RegionKind::Rigid;
+        if (*k.nonlinear) s.simulation.warping = k.warping ? *k.warping : rigid;
     }
     if (k.rigid_kinematics) s.simulation.rigid_kinematics = *k.rigid_kinematics;
     return s;
