@@ -1,6 +1,6 @@
 // `hybridmodal tradeoff SCENE.json [--frames N] [--json OUT] [--png-dir DIR]`:
 // sweeps one knob at a time from the scene's settings (modes, dt, constrained
-// interface nodes, integrator, mass, render path, warping), runs the scene's
+// interface nodes, integrator, mass, render path, warping, the nonlinear tier), runs the scene's
 // actions for each, and compares with the full-space co-rotational reference
 // at the same dt (scene_runner.hpp says how the reference sees drags/orients).
 #include <cmath>
@@ -324,6 +324,13 @@ int run_tradeoff(const TradeArgs& a) {
     }
     bool rigid = false;
     for (const auto& R : base.regions) rigid = rigid || R.kind == RegionKind::Rigid;
+    // The third tier (the warping rows are the other two): exact co-rotational forces with modal
+    // derivatives, with the rotation-aware kinematics where the model has a rigid region.
+    if (!S.simulation.nonlinear) {
+        Knobs kn;
+        kn.nonlinear = true;
+        add("deformation", rigid ? "nonlinear (rotation-aware)" : "nonlinear", kn);
+    }
     if (rigid)
         for (RigidKinematics rk : {RigidKinematics::Exact, RigidKinematics::Warped}) {
             Knobs kn;
@@ -432,7 +439,7 @@ void add_tradeoff(CLI::App& app, int& rc) {
     c->add_flag("--quiet", a->quiet, "no progress on stderr");
     c->add_option("--only", a->only,
                   "run the baseline and one knob's rows only (modes, dt, constrained_nodes, integrator, mass, render_path, "
-                  "warping, rigid_kinematics), without the dt/4 reference: a quick comparison");
+                  "warping, deformation, rigid_kinematics), without the dt/4 reference: a quick comparison");
     c->callback([a, &rc] { rc = run_tradeoff(*a); });
 }
 
