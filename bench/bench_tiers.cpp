@@ -194,9 +194,8 @@ int main(int argc, char** argv) {
         std::fflush(stdout);
         for (int k : is_fine ? std::vector<int>{50} : ks)
             for (const Tier& t : tiers) {
-                if (is_fine && t.label.rfind("nonlinear, modes + derivatives of 9, cubature 1e-2", 0) != 0 && t.label != "warped (the paper)" &&
-                    t.label != "linear")
-                    continue;
+                // The fine bar at the default cubature only (every tet of 18,432 is the slow part).
+                if (is_fine && (t.label.find("plain") != std::string::npos || t.cubature != 1e-2) && t.nonlinear) continue;
                 SceneDesc s = base.scene;
                 s.regions[0].modes = k;
                 s.regions[0].modal_derivatives = t.derivatives;
