@@ -1,8 +1,10 @@
-// The nonlinear tier on the Vulkan backend: its kinematics are the linear tier's, x = X + Phi q
-// (the co-rotational forces only change q), so the shaders reconstruct it with warping off,
-// and the step runs on the CPU whatever the backend: the same states, the same positions.
+// The nonlinear tier on the Vulkan backend. Its kinematics are the linear tier's, x = X + Phi q,
+// or with warping on the warped tier's (rotation-aware, rigid regions allowed); the
+// co-rotational forces only change q, so the shaders reconstruct it as those tiers, and the step
+// runs on the CPU whatever the backend: the same states, the same positions.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cstdlib>
 
 #include "test_util.hpp"
@@ -79,5 +81,57 @@ TEST_CASE("vulkan: a free soft box in the nonlinear tier, thrown onto the ground
         for (size_t i = 0; i < cpu[f].size(); ++i) worst = std::max(worst, double(std::abs(cpu[f][i] - gpu[f][i])));
     }
     MESSAGE("nonlinear tier, CPU vs Vulkan render positions: worst " << worst / model->bbox_diagonal << " of the diagonal");
+    CHECK(worst < 2e-6 * model->bbox_diagonal);
+}
+
+TEST_CASE("vulkan: the nonlinear tier with rotation-aware kinematics (a rigid block on soft flesh): same as the CPU backend") {
+    // With warping on the shaders reconstruct the warped tier's positions, rigid parts with
+    // their exact rigid kinematics; the nonlinear forces only change q (the CPU's step).
+    auto vk = vulkan_or_skip();
+    if (!vk) return;
+    const auto mesh = hmtest::box_mesh(8, 2, 2, 1.0, 0.2, 0.2);
+    const auto model = hmtest::share(hm::bake(mesh, nullptr, hmtest::hybrid_bar_scene(12, -1, 0.75, true)));
+    auto run = [&](std::unique_ptr<hm::ReconstructionBackend> backend, std::vector<std::vector<float>>& frames,
+                   Eigen::VectorXd& q_end) {
+        hm::World world(hm::WorldDesc{Eigen::Vector3d(0, -9.81, 0), nullptr, 1, {}});
+        if (backend) world.set_backend(std::move(backend));
+        hm::BodyDesc bd;
+        bd.warping = true;
+        bd.nonlinear = true;
+        auto body = world.create_body(model, bd);
+        REQUIRE_MESSAGE(body.is_ok(), body.message());
+        // The block (region 1) turned about the bar's axis to 1 rad over 0.5 s, then held.
+        auto turn = world.add_region_orientation_constraint(*body, 1, Eigen::Vector3d::Zero());
+        REQUIRE_MESSAGE(turn.is_ok(), turn.message());
+        for (int step = 1; step <= 100; ++step) {
+            REQUIRE(world.set_constraint_target(*turn, Eigen::Vector3d(std::min(1.0, step * 0.01 / 0.5), 0, 0)).is_ok());
+            REQUIRE(world.step(0.01).is_ok());
+            if (step % 25 == 0) {
+                hm::HostVertices hv;
+                REQUIRE(world.render_vertices(*body, hv).is_ok());
+                frames.push_back(hv.positions);
+            }
+        }
+        Eigen::VectorXd v;
+        REQUIRE(world.get_state(*body, q_end, v).is_ok());
+    };
+    std::vector<std::vector<float>> cpu, gpu;
+    Eigen::VectorXd q_cpu, q_gpu;
+    run(nullptr, cpu, q_cpu);
+    run(std::move(vk), gpu, q_gpu);
+    REQUIRE(cpu.size() == gpu.size());
+    CHECK((q_cpu - q_gpu).cwiseAbs().maxCoeff() == 0.0);  // the step is the CPU's: bit-identical
+    // It deformed (the flesh sags under the block), so agreement is not the rest shape's.
+    double sag = 0, worst = 0;
+    const auto& rest = model->render.rest;
+    for (size_t i = 0; i < rest.size(); ++i)
+        sag = std::max(sag, (Eigen::Vector3f(cpu.back()[3 * i], cpu.back()[3 * i + 1], cpu.back()[3 * i + 2]).cast<double>() - rest[i]).norm());
+    for (size_t f = 0; f < cpu.size(); ++f) {
+        REQUIRE(cpu[f].size() == gpu[f].size());
+        for (size_t i = 0; i < cpu[f].size(); ++i) worst = std::max(worst, double(std::abs(cpu[f][i] - gpu[f][i])));
+    }
+    MESSAGE("rotation-aware nonlinear tier: largest render displacement " << sag / model->bbox_diagonal
+            << " of the diagonal; CPU vs Vulkan worst " << worst / model->bbox_diagonal);
+    CHECK(sag > 1e-2 * model->bbox_diagonal);
     CHECK(worst < 2e-6 * model->bbox_diagonal);
 }
