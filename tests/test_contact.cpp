@@ -400,3 +400,58 @@ TEST_CASE("contact: engine-supplied contacts hold a body like a collider; bad in
     CHECK(!world.is_valid(*cid));
     CHECK(!world.remove_collider(*cid).is_ok());
 }
+
+TEST_CASE("contact: the nonlinear tier with rotation-aware kinematics: a dropped hybrid body rests, its core rigid") {
+    // The soft box with a rigid core of the test above, baked for the nonlinear tier (modal
+    // derivatives) and run with the rotation-aware kinematics, the tier's only ones for rigid parts.
+    const auto mesh = hmtest::box_mesh(8, 4, 4, 0.4, 0.2, 0.2);
+    auto s = hmtest::one_region_scene(2e5, 0.35, 1000, 16);
+    s.materials["bone"] = hm::Material{0, 0, 2000};
+    const hm::Box core{{0.1, 0.05, 0.05}, {0.3, 0.15, 0.15}};
+    s.regions.push_back(hmtest::rigid_region("core", "bone", &core));
+    s.simulation.nonlinear = true;
+    s.simulation.warping = true;
+    const auto model = hmtest::share(hm::bake(mesh, nullptr, s));
+    REQUIRE(model->regions[0].modes() > 16);  // the derivatives are in the basis
+    hm::World world(awake_desc());
+    REQUIRE(world.add_collider(ground(0.5)).is_ok());
+    auto bd = placed(Eigen::Vector3d(0, 0.3, 0));
+    bd.warping = true;
+    bd.nonlinear = true;
+    bd.alpha = 2;
+    auto body = world.create_body(model, bd);
+    REQUIRE_MESSAGE(body.is_ok(), body.message());
+    const double diag = model->bbox_diagonal, h = 0.005;
+    const double start_com = pose_of(world, *body).com.y();
+    double worst_pen = 0, highest = -1e300, prev_e = total_energy(world, *body), gain = 0, distortion = 0;
+    bool touched = false;
+    for (int st = 1; st <= 1600; ++st) {
+        REQUIRE(world.step(h).is_ok());
+        const auto stats = world.stats(*body);
+        worst_pen = std::max({worst_pen, stats->max_penetration, -pose_of(world, *body).min_y});
+        highest = std::max(highest, pose_of(world, *body).com.y());
+        distortion = std::max(distortion, stats->rigid_distortion);
+        touched = touched || stats->contacts > 0;
+        const double e = total_energy(world, *body);
+        if (touched) gain = std::max(gain, e - prev_e);
+        prev_e = e;
+    }
+    std::vector<Eigen::Vector3d> x0, x1;
+    REQUIRE(world.node_positions(*body, x0).is_ok());
+    for (int st = 0; st < 100; ++st) REQUIRE(world.step(h).is_ok());
+    REQUIRE(world.node_positions(*body, x1).is_ok());
+    double drift = 0, lowest = 1e300;
+    for (size_t i = 0; i < x0.size(); ++i) drift = std::max(drift, (x1[i] - x0[i]).norm()), lowest = std::min(lowest, x1[i].y());
+    MESSAGE("rotation-aware nonlinear, dropped soft box with a rigid core: worst penetration " << 100 * worst_pen / diag
+            << "% of diag, at rest lowest node " << lowest << " m, drift over 0.5 s " << drift << " m, largest energy gain "
+            << "after contact " << gain << " J of " << std::abs(prev_e) << ", rigid distortion " << distortion);
+    CHECK(touched);
+    CHECK(worst_pen < 0.01 * diag);
+    CHECK(-lowest < 0.002 * diag);
+    CHECK(lowest < 0.01 * diag);  // on the ground, not hovering
+    CHECK(highest <= start_com + 1e-9);
+    CHECK(distortion < 1e-12);
+    // Measured 2026-12-25: a gain of 5.5e-9 J on 17.6 J (3e-10), drift 9.8e-12 m over 0.5 s.
+    CHECK(gain <= 1e-8 * std::abs(prev_e));
+    CHECK(drift < 1e-9 * diag);
+}
