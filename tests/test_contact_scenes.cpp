@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "test_util.hpp"
 #include "tool_runner.hpp"
 
 namespace {
@@ -175,4 +176,34 @@ TEST_CASE("tradeoff: a one-body and a two-body contact scene are compared with t
         CHECK(row["rms_mean"].get<double>() < 0.01);
     }
     CHECK(rows2 > 0);
+}
+
+TEST_CASE("simulate: the shipped bunny_ground throw lands spinning, rolls, and comes to rest asleep on the ground") {
+    // scenes/bunny_ground.json: the bunny with a rigid core thrown up and sideways, spinning at
+    // ~7 rad/s, onto a plane (mu 0.6, e 0.2); damping alpha 0.5. Measured 2026-12-25: still
+    // rolling at 6 s (|v| 4 cm/s), still at 8 s (asleep: sleeping zeroes its velocities).
+    const std::string scene = hmtest::path_in(HM_SCENE_DIR, "bunny_ground.json");
+    const std::string out = tmp_path("hm_bunny_ground_traj.json");
+    std::filesystem::remove(out);
+    const auto r = run_tool("simulate " + scene + " --frames 1000 --every 50 --out " + out);
+    REQUIRE_MESSAGE(r.status == 0, r.out);
+    const auto summary = nlohmann::json::parse(r.out.substr(r.out.find('{')));
+    const auto& b = summary["bodies"][0];
+    MESSAGE("bunny_ground after 10 s: kinetic energy " << b["kinetic_energy"] << " J, contacts " << b["contacts"]
+                                                       << ", lowest y " << b["lowest_y"] << " m");
+    CHECK(b["kinetic_energy"].get<double>() == 0.0);  // asleep
+    for (int a = 0; a < 3; ++a) CHECK(b["velocity"][a].get<double>() == 0.0);
+    CHECK(b["contacts"].get<int>() >= 3);  // resting on at least three points
+    CHECK(b["lowest_y"].get<double>() > -0.002);
+    std::ifstream f(out);
+    REQUIRE(f);
+    const auto traj = nlohmann::json::parse(f);
+    const auto& frames = traj["frames"];
+    REQUIRE(frames.size() >= 20);
+    // It moved: thrown, it travelled and turned before it came to rest.
+    double travelled = 0;
+    for (size_t i = 1; i < frames.size(); ++i) travelled += max_displacement(frames[i]["positions"], frames[i - 1]["positions"]);
+    MESSAGE("largest node path over the run (sum of per-0.5 s maxima): " << travelled << " m");
+    CHECK(travelled > 0.5);
+    for (const auto& fr : frames) CHECK(min_y(fr["positions"]) > -0.01 * 1.57);  // never through the ground (diagonal 1.57 m)
 }
