@@ -121,6 +121,7 @@ struct Tier {
     bool warping, nonlinear;
     int derivatives;   // modal_derivatives of the region (-1: the default)
     double cubature;   // cubature tolerance
+    bool all = false;  // every mode (run once per mesh, not per mode count)
 };
 
 }  // namespace
@@ -148,6 +149,7 @@ int main(int argc, char** argv) {
         {"nonlinear, modes + derivatives of 9, cubature 1e-3", false, true, 9, 1e-3},
         {"nonlinear, modes + derivatives of 9, every tet", false, true, 9, 0},
         {"nonlinear, rotation-aware (warped) kinematics, derivatives of 9, cubature 1e-2", true, true, 9, 1e-2},
+        {"nonlinear, every mode, every tet (the reference in reduced coordinates)", false, true, 0, 0, true},
     };
     const std::vector<int> ks = quick ? std::vector<int>{10} : std::vector<int>{10, 20, 50};
     std::printf("| mesh | tier | modes | reduced coordinates | RMS error | worst node | ms/frame |\n|---|---|---:|---:|---:|---:|---:|\n");
@@ -181,11 +183,11 @@ int main(int argc, char** argv) {
         plot.notes.push_back(std::to_string(base.mesh.nodes.size()) + " nodes, " + std::to_string(base.mesh.tets.size()) +
                              " tets; vs co-rotational FEM at the same dt");
         plot.notes.push_back("the reference itself: " + std::to_string(ref->median_step_ms) + " ms per step");
-        static constexpr uint32_t kColour[] = {0x7f7f7f, 0xd62728, 0xff7f0e, 0x2ca02c, 0x1f77b4, 0x9467bd, 0x17becf, 0xe377c2};
+        static constexpr uint32_t kColour[] = {0x7f7f7f, 0xd62728, 0xff7f0e, 0x2ca02c, 0x1f77b4, 0x9467bd, 0x17becf, 0xe377c2, 0x000000};
         for (size_t t = 0; t < tiers.size(); ++t) {
             cli::plot::Series sr;
             sr.label = tiers[t].label;
-            sr.rgb = kColour[t % 8];
+            sr.rgb = kColour[t % 9];
             sr.line = true;
             sr.marker = static_cast<int>(t % 4);
             plot.series.push_back(sr);
@@ -196,8 +198,10 @@ int main(int argc, char** argv) {
             for (const Tier& t : tiers) {
                 // The fine bar at the default cubature only (every tet of 18,432 is the slow part).
                 if (is_fine && (t.label.find("plain") != std::string::npos || t.cubature != 1e-2) && t.nonlinear) continue;
+                if (t.all && (is_fine || k != ks.front())) continue;
                 SceneDesc s = base.scene;
                 s.regions[0].modes = k;
+                s.regions[0].all_modes = t.all;
                 s.regions[0].modal_derivatives = t.derivatives;
                 s.simulation.warping = t.warping;
                 s.simulation.nonlinear = t.nonlinear;
@@ -222,8 +226,14 @@ int main(int argc, char** argv) {
                     std::printf("| %s | %s | %d | compare: %s | | | |\n", base.name.c_str(), t.label.c_str(), k, cmp.message().c_str());
                     continue;
                 }
-                std::printf("| %s | %s | %d | %d | %.4f %% | %.3f %% | %.3f |\n", base.name.c_str(), t.label.c_str(), k,
-                            (*model)->total_modes, 100 * cmp->rms_mean, 100 * cmp->max_node, run->median_frame_ms);
+                auto pct = [](double v, const char* fixed) {  // tiny errors in exponent form
+                    char b[32];
+                    std::snprintf(b, sizeof b, 100 * v < 1e-3 ? "%.1e" : fixed, 100 * v);
+                    return std::string(b);
+                };
+                std::printf("| %s | %s | %s | %d | %s %% | %s %% | %.3f |\n", base.name.c_str(), t.label.c_str(),
+                            t.all ? "all" : std::to_string(k).c_str(), (*model)->total_modes, pct(cmp->rms_mean, "%.4f").c_str(),
+                            pct(cmp->max_node, "%.3f").c_str(), run->median_frame_ms);
                 std::fflush(stdout);
 #if HM_BENCH_PNG
                 auto& sr = plot.series[static_cast<size_t>(&t - tiers.data())];
