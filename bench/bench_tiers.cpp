@@ -185,6 +185,7 @@ int main(int argc, char** argv) {
         plot.notes.push_back("the reference itself: " + std::to_string(ref->median_step_ms) + " ms per step");
         static constexpr uint32_t kColour[] = {0x7f7f7f, 0xd62728, 0xff7f0e, 0x2ca02c, 0x1f77b4, 0x9467bd, 0x17becf, 0xe377c2, 0x000000};
         for (size_t t = 0; t < tiers.size(); ++t) {
+            if (tiers[t].all) break;  // the last tier; not plotted
             cli::plot::Series sr;
             sr.label = tiers[t].label;
             sr.rgb = kColour[t % 9];
@@ -236,6 +237,11 @@ int main(int argc, char** argv) {
                             pct(cmp->max_node, "%.3f").c_str(), run->median_frame_ms);
                 std::fflush(stdout);
 #if HM_BENCH_PNG
+                if (t.all) {  // ~1e-14: a point that would squash the others; in the notes instead
+                    plot.notes.push_back("every mode, every tet: " + pct(cmp->rms_mean, "%.4f") + " % at " +
+                                         std::to_string(run->median_frame_ms) + " ms per frame");
+                    continue;
+                }
                 auto& sr = plot.series[static_cast<size_t>(&t - tiers.data())];
                 sr.x.push_back(run->median_frame_ms);
                 sr.y.push_back(cmp->rms_mean);
