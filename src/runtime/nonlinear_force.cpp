@@ -27,32 +27,56 @@ struct ElementState {
 
 using NodeRows = Eigen::Matrix<double, 3, Eigen::Dynamic>;
 
-// Node a's position and its rows of dx/dq (J[a], 3 x k): Phi_a, or with warping the exact
-// Jacobian of X + W(Psi_a q) Phi_a q.
-Eigen::Vector3d node_state(const Model& m, const RegionModel& Rg, int l, const Eigen::Ref<const Eigen::VectorXd>& q, bool warped,
-                           NodeRows& J) {
-    const Eigen::Vector3d X = m.rest_positions[Rg.nodes[l]];
-    const auto phi = Rg.phi.middleRows(3 * l, 3);
+// Node l's position, and with warping its rows of dx/dq (3 x k into J): the exact Jacobian of
+// X + W(Psi_l q) Phi_l q. Without warping the rows are Phi_l (read in place by the callers).
+Eigen::Vector3d node_state(const Model& m, const RegionModel& R, int l, const Eigen::Ref<const Eigen::VectorXd>& q, bool warped,
+                           Eigen::Ref<NodeRows> J) {
+    const Eigen::Vector3d X = m.rest_positions[R.nodes[l]];
+    const auto phi = R.phi.middleRows(3 * l, 3);
     const Eigen::Vector3d uL = phi * q;
-    if (!warped) {
-        J = phi;
-        return X + uL;
-    }
-    const auto psi = Rg.psi.middleRows(3 * l, 3);
+    if (!warped) return X + uL;
+    const auto psi = R.psi.middleRows(3 * l, 3);
     const Eigen::Vector3d w = psi * q;
     J.noalias() = warp::W<double>(w) * phi;
     J.noalias() += warp::dW_dw<double>(w, uL) * psi;
     return X + warp::apply_W<double>(w, uL);
 }
 
-ElementState element_state(const Model& m, const RegionModel& Rg, const TetElement& e, const Eigen::Ref<const Eigen::VectorXd>& q,
-                           bool warped, NodeRows* J) {
+// node_state of every node the sampled elements touch, each computed once per call (a node is
+// shared by several tets).
+struct NodeStates {
+    const RegionModel& Rg;
+    bool warped;
+    std::vector<int> slot;  // local node -> its column of x and rows of J; -1: not touched
+    Eigen::Matrix3Xd x;
+    Eigen::MatrixXd J;      // warped only
+
+    template <class ElementAt>
+    NodeStates(const Model& m, const RegionModel& R, const Eigen::Ref<const Eigen::VectorXd>& q, bool w, size_t n, ElementAt&& at)
+        : Rg(R), warped(w), slot(static_cast<size_t>(R.local_nodes()), -1) {
+        int used = 0;
+        for (size_t i = 0; i < n; ++i)
+            for (int l : at(i).local)
+                if (slot[static_cast<size_t>(l)] < 0) slot[static_cast<size_t>(l)] = used++;
+        x.resize(3, used);
+        J.resize(warped ? 3 * static_cast<Eigen::Index>(used) : 0, R.modes());
+        NodeRows none(3, 0);
+        for (int l = 0; l < R.local_nodes(); ++l)
+            if (const int c = slot[static_cast<size_t>(l)]; c >= 0)
+                x.col(c) = warped ? node_state(m, R, l, q, true, J.middleRows(3 * static_cast<Eigen::Index>(c), 3))
+                                  : node_state(m, R, l, q, false, none);
+    }
+    [[nodiscard]] auto pos(int l) const { return x.col(slot[static_cast<size_t>(l)]); }
+    [[nodiscard]] Eigen::Block<const Eigen::MatrixXd> rows(int l) const {
+        return warped ? J.middleRows(3 * static_cast<Eigen::Index>(slot[static_cast<size_t>(l)]), 3) : Rg.phi.middleRows(3 * l, 3);
+    }
+};
+
+// The element's deformation, rotation, stress and energy from its nodes' positions x[a].
+ElementState element_state(const TetElement& e, const Eigen::Vector3d (&x)[4]) {
     ElementState s;
     s.F.setZero();
-    for (int a = 0; a < 4; ++a) {
-        const Eigen::Vector3d x = node_state(m, Rg, e.local[a], q, warped, J[a]);
-        s.F += x * e.g.row(a);
-    }
+    for (int a = 0; a < 4; ++a) s.F += x[a] * e.g.row(a);
     s.R = fem::polar_rotation(s.F);
     const Eigen::Matrix3d H = s.R.transpose() * s.F - Eigen::Matrix3d::Identity();
     const Eigen::Matrix3d Hs = 0.5 * (H + H.transpose());
@@ -67,9 +91,18 @@ ElementState element_state(const Model& m, const RegionModel& Rg, const TetEleme
 void add_element_force(const Model& m, const RegionModel& R, const TetElement& e, const Eigen::Ref<const Eigen::VectorXd>& q,
                        double w, Eigen::Ref<Eigen::VectorXd> f, bool warped) {
     NodeRows J[4];
-    const ElementState s = element_state(m, R, e, q, warped, J);
+    Eigen::Vector3d x[4];
+    for (int a = 0; a < 4; ++a) {
+        J[a].resize(3, warped ? R.modes() : 0);
+        x[a] = node_state(m, R, e.local[a], q, warped, J[a]);
+    }
+    const ElementState s = element_state(e, x);
     const Eigen::Matrix3d RS = w * e.volume * s.R * s.sigma;
-    for (int a = 0; a < 4; ++a) f.noalias() -= J[a].transpose() * (RS * e.g.row(a).transpose());
+    for (int a = 0; a < 4; ++a) {
+        const Eigen::Vector3d fa = RS * e.g.row(a).transpose();
+        if (warped) f.noalias() -= J[a].transpose() * fa;
+        else f.noalias() -= R.phi.middleRows(3 * e.local[a], 3).transpose() * fa;
+    }
 }
 
 double corotational_region(const Model& m, const RegionModel& R, const Eigen::Ref<const Eigen::VectorXd>& q,
@@ -88,17 +121,20 @@ double corotational_region(const Model& m, const RegionModel& R, const Eigen::Re
     Eigen::MatrixXd S;
     if (K) S.resize(6 * static_cast<Eigen::Index>(n), k);
     const double r2 = std::sqrt(0.5), r6 = std::sqrt(1.0 / 6.0), r3 = std::sqrt(1.0 / 3.0);
-    NodeRows P[4], J[4];
-    for (int a = 0; a < 4; ++a) P[a].resize(3, k), J[a].resize(3, k);
+    NodeRows P[4];
+    for (auto& p : P) p.resize(3, k);
+    auto element = [&](size_t i) -> const TetElement& { return R.elements[samples ? static_cast<size_t>((*samples)[i].first) : i]; };
+    const NodeStates nodes(m, R, q, warped, n, element);
     for (size_t i = 0; i < n; ++i) {
-        const TetElement& e = R.elements[samples ? static_cast<size_t>((*samples)[i].first) : i];
+        const TetElement& e = element(i);
         const double w = samples ? (*samples)[i].second : 1.0;
-        const ElementState st = element_state(m, R, e, q, warped, J);
+        const Eigen::Vector3d x[4] = {nodes.pos(e.local[0]), nodes.pos(e.local[1]), nodes.pos(e.local[2]), nodes.pos(e.local[3])};
+        const ElementState st = element_state(e, x);
         energy += w * st.energy;
         const Eigen::Matrix3d RS = w * e.volume * st.R * st.sigma;
-        for (int a = 0; a < 4; ++a) f.noalias() -= J[a].transpose() * (RS * e.g.row(a).transpose());
+        for (int a = 0; a < 4; ++a) f.noalias() -= nodes.rows(e.local[a]).transpose() * (RS * e.g.row(a).transpose());
         if (!K) continue;
-        for (int a = 0; a < 4; ++a) P[a].noalias() = st.R.transpose() * J[a];
+        for (int a = 0; a < 4; ++a) P[a].noalias() = st.R.transpose() * nodes.rows(e.local[a]);
         const double c = std::sqrt(2 * w * e.volume);
         const double sd = c * std::sqrt(e.mu), st3 = c * std::sqrt(e.mu + 1.5 * e.lambda), ss = c * std::sqrt(2 * e.mu);
         const auto r0 = 6 * static_cast<Eigen::Index>(i);
