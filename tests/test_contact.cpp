@@ -404,14 +404,7 @@ TEST_CASE("contact: engine-supplied contacts hold a body like a collider; bad in
 TEST_CASE("contact: the nonlinear tier with rotation-aware kinematics: a dropped hybrid body rests, its core rigid") {
     // The soft box with a rigid core of the test above, baked for the nonlinear tier (modal
     // derivatives) and run with the rotation-aware kinematics, the tier's only ones for rigid parts.
-    const auto mesh = hmtest::box_mesh(8, 4, 4, 0.4, 0.2, 0.2);
-    auto s = hmtest::one_region_scene(2e5, 0.35, 1000, 16);
-    s.materials["bone"] = hm::Material{0, 0, 2000};
-    const hm::Box core{{0.1, 0.05, 0.05}, {0.3, 0.15, 0.15}};
-    s.regions.push_back(hmtest::rigid_region("core", "bone", &core));
-    s.simulation.nonlinear = true;
-    s.simulation.warping = true;
-    const auto model = hmtest::share(hm::bake(mesh, nullptr, s));
+    const auto model = hmtest::soft_box_with_core(true);
     REQUIRE(model->regions[0].modes() > 16);  // the derivatives are in the basis
     hm::World world(awake_desc());
     REQUIRE(world.add_collider(ground(0.5)).is_ok());

@@ -55,12 +55,16 @@ inline hm::RegionDesc rigid_region(const std::string& name, const std::string& m
 
 /// A free soft box (0.4 x 0.2 x 0.2 m, 8 x 4 x 4 cells, E 2e5 Pa, 16 modes) with a rigid core
 /// 0.2 x 0.1 x 0.1 m inside (the contact tests' hybrid body).
-inline hm::ModelPtr soft_box_with_core() {
+/// nonlinear: baked for the nonlinear tier with the rotation-aware kinematics (modal derivatives
+/// in the basis).
+inline hm::ModelPtr soft_box_with_core(bool nonlinear = false) {
     const auto mesh = box_mesh(8, 4, 4, 0.4, 0.2, 0.2);
     auto s = one_region_scene(2e5, 0.35, 1000, 16);
     s.materials["bone"] = hm::Material{0, 0, 2000};
     const hm::Box core{{0.1, 0.05, 0.05}, {0.3, 0.15, 0.15}};
     s.regions.push_back(rigid_region("core", "bone", &core));
+    s.simulation.nonlinear = nonlinear;
+    s.simulation.warping = true;
     return share(hm::bake(mesh, nullptr, s));
 }
 

@@ -6,11 +6,36 @@
 
 #include <algorithm>
 #include <cstdlib>
+#include <functional>
 
 #include "test_util.hpp"
 #include "vk/vk_test_util.hpp"
 
 using hmtest::vulkan_or_skip;
+
+namespace {
+
+using Frames = std::vector<std::vector<float>>;
+using RunFn = std::function<void(std::unique_ptr<hm::ReconstructionBackend>, Frames&, Eigen::VectorXd&)>;
+
+// Runs `run` on the CPU backend and on `vk`: the states must be bit-identical (the step is the
+// CPU's whatever the backend); returns the largest render-position difference [m] over the frames.
+double cpu_vs_vulkan(const RunFn& run, std::unique_ptr<hm::ReconstructionBackend> vk, Frames& cpu) {
+    Frames gpu;
+    Eigen::VectorXd q_cpu, q_gpu;
+    run(nullptr, cpu, q_cpu);
+    run(std::move(vk), gpu, q_gpu);
+    REQUIRE(cpu.size() == gpu.size());
+    CHECK((q_cpu - q_gpu).cwiseAbs().maxCoeff() == 0.0);
+    double worst = 0;
+    for (size_t f = 0; f < cpu.size(); ++f) {
+        REQUIRE(cpu[f].size() == gpu[f].size());
+        for (size_t i = 0; i < cpu[f].size(); ++i) worst = std::max(worst, double(std::abs(cpu[f][i] - gpu[f][i])));
+    }
+    return worst;
+}
+
+}  // namespace
 
 TEST_CASE("vulkan: a free soft box in the nonlinear tier, thrown onto the ground: same as the CPU backend") {
     auto vk = vulkan_or_skip();
@@ -19,8 +44,7 @@ TEST_CASE("vulkan: a free soft box in the nonlinear tier, thrown onto the ground
     scene.lumped_mass = true;
     const auto model = hmtest::share(hm::bake(hmtest::box_mesh(3, 2, 3, 0.2, 0.1, 0.2), nullptr, scene));
     REQUIRE(model->floating);
-    auto run = [&](std::unique_ptr<hm::ReconstructionBackend> backend, std::vector<std::vector<float>>& frames,
-                   Eigen::VectorXd& q_end) {
+    auto run = [&](std::unique_ptr<hm::ReconstructionBackend> backend, Frames& frames, Eigen::VectorXd& q_end) {
         hm::World world(hm::WorldDesc{Eigen::Vector3d(0, -9.81, 0), nullptr, 1, {}});
         if (backend) world.set_backend(std::move(backend));
         auto ground = hm::Collider::plane(Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitY(), {0.6, 0.0});
@@ -69,17 +93,8 @@ TEST_CASE("vulkan: a free soft box in the nonlinear tier, thrown onto the ground
         MESSAGE("reconstructed positions vs X + Phi q in the frame: " << off / model->bbox_diagonal << " of the diagonal");
         CHECK(off < 1e-5 * model->bbox_diagonal);
     };
-    std::vector<std::vector<float>> cpu, gpu;
-    Eigen::VectorXd q_cpu, q_gpu;
-    run(nullptr, cpu, q_cpu);
-    run(std::move(vk), gpu, q_gpu);
-    REQUIRE(cpu.size() == gpu.size());
-    CHECK((q_cpu - q_gpu).cwiseAbs().maxCoeff() == 0.0);  // the step is the CPU's: bit-identical
-    double worst = 0;
-    for (size_t f = 0; f < cpu.size(); ++f) {
-        REQUIRE(cpu[f].size() == gpu[f].size());
-        for (size_t i = 0; i < cpu[f].size(); ++i) worst = std::max(worst, double(std::abs(cpu[f][i] - gpu[f][i])));
-    }
+    Frames cpu;
+    const double worst = cpu_vs_vulkan(run, std::move(vk), cpu);
     MESSAGE("nonlinear tier, CPU vs Vulkan render positions: worst " << worst / model->bbox_diagonal << " of the diagonal");
     CHECK(worst < 2e-6 * model->bbox_diagonal);
 }
@@ -91,8 +106,7 @@ TEST_CASE("vulkan: the nonlinear tier with rotation-aware kinematics (a rigid bl
     if (!vk) return;
     const auto mesh = hmtest::box_mesh(8, 2, 2, 1.0, 0.2, 0.2);
     const auto model = hmtest::share(hm::bake(mesh, nullptr, hmtest::hybrid_bar_scene(12, -1, 0.75, true)));
-    auto run = [&](std::unique_ptr<hm::ReconstructionBackend> backend, std::vector<std::vector<float>>& frames,
-                   Eigen::VectorXd& q_end) {
+    auto run = [&](std::unique_ptr<hm::ReconstructionBackend> backend, Frames& frames, Eigen::VectorXd& q_end) {
         hm::World world(hm::WorldDesc{Eigen::Vector3d(0, -9.81, 0), nullptr, 1, {}});
         if (backend) world.set_backend(std::move(backend));
         hm::BodyDesc bd;
@@ -115,21 +129,13 @@ TEST_CASE("vulkan: the nonlinear tier with rotation-aware kinematics (a rigid bl
         Eigen::VectorXd v;
         REQUIRE(world.get_state(*body, q_end, v).is_ok());
     };
-    std::vector<std::vector<float>> cpu, gpu;
-    Eigen::VectorXd q_cpu, q_gpu;
-    run(nullptr, cpu, q_cpu);
-    run(std::move(vk), gpu, q_gpu);
-    REQUIRE(cpu.size() == gpu.size());
-    CHECK((q_cpu - q_gpu).cwiseAbs().maxCoeff() == 0.0);  // the step is the CPU's: bit-identical
+    Frames cpu;
+    const double worst = cpu_vs_vulkan(run, std::move(vk), cpu);
     // It deformed (the flesh sags under the block), so agreement is not the rest shape's.
-    double sag = 0, worst = 0;
+    double sag = 0;
     const auto& rest = model->render.rest;
     for (size_t i = 0; i < rest.size(); ++i)
         sag = std::max(sag, (Eigen::Vector3f(cpu.back()[3 * i], cpu.back()[3 * i + 1], cpu.back()[3 * i + 2]).cast<double>() - rest[i]).norm());
-    for (size_t f = 0; f < cpu.size(); ++f) {
-        REQUIRE(cpu[f].size() == gpu[f].size());
-        for (size_t i = 0; i < cpu[f].size(); ++i) worst = std::max(worst, double(std::abs(cpu[f][i] - gpu[f][i])));
-    }
     MESSAGE("rotation-aware nonlinear tier: largest render displacement " << sag / model->bbox_diagonal
             << " of the diagonal; CPU vs Vulkan worst " << worst / model->bbox_diagonal);
     CHECK(sag > 1e-2 * model->bbox_diagonal);
