@@ -95,6 +95,12 @@ int nearest_node_to(const std::vector<Eigen::Vector3d>& X, const Eigen::Vector3d
     return best;
 }
 
+// --deformation: linear | warped | nonlinear (linear kinematics) | nonlinear-warped.
+void set_deformation(SimulationDesc& sim, const std::string& d) {
+    sim.warping = d == "warped" || d == "nonlinear-warped";
+    sim.nonlinear = d.rfind("nonlinear", 0) == 0;
+}
+
 std::string g3(double v) {
     std::ostringstream s;
     s << std::setprecision(3) << v;
@@ -176,8 +182,7 @@ Outcome run_case(const Case& k) {
     s.simulation.dt = k.dt;
     s.simulation.alpha = k.alpha;
     s.simulation.force_projection = k.projection;
-    s.simulation.warping = k.deformation == "warped" || k.deformation == "nonlinear-warped";
-    s.simulation.nonlinear = k.deformation.rfind("nonlinear", 0) == 0;
+    set_deformation(s.simulation, k.deformation);
     s.simulation.gravity = k.gravity ? Eigen::Vector3d(0, -9.81, 0) : Eigen::Vector3d::Zero();
     const double ramp = 0.6 * k.steps * k.dt;
     if (hybrid) {
@@ -384,8 +389,7 @@ Outcome run_contact_case(const Case& k) {
     s.simulation.dt = k.dt;
     s.simulation.alpha = k.alpha;
     s.simulation.force_projection = k.projection;
-    s.simulation.warping = k.deformation == "warped" || k.deformation == "nonlinear-warped";
-    s.simulation.nonlinear = k.deformation.rfind("nonlinear", 0) == 0;
+    set_deformation(s.simulation, k.deformation);
     const Eigen::Vector3d g(0, -9.81, 0);
     s.simulation.gravity = g;
     ColliderDesc ground;
