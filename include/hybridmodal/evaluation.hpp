@@ -116,6 +116,9 @@ struct ReducedRun {
     std::vector<double> mech_energy;           ///< kinetic + elastic per step [J]
     std::vector<double> input_work;            ///< cumulative work of gravity and force actions [J]
     bool finite = true;
+    /// The run stopped because World::step refused a step (it leaves the state unchanged, so
+    /// what was recorded is finite); `finite` is false all the same: the run did not complete.
+    bool step_refused = false;
     std::string failure;                       ///< first step that failed, if any
     int free_dofs = 0;
     int total_modes = 0;

@@ -121,6 +121,21 @@ struct BodyDesc {
     /// Stop tolerance of those iterations: Euclidean norm of the hard-row misses, as a
     /// fraction of the model's bounding-box diagonal. > 0.
     double constraint_tolerance = 1e-6;
+    /// With warping on, in steps with hard manipulation constraints: the most a deformable
+    /// node's modal rotation |Psi_i q| may change in one step [rad]. A step that would turn a
+    /// node further is refused with the node and the amount, the state unchanged (docs/RUNTIME.md,
+    /// "Hard constraints near warping's singularity"): it is how hard constraints that drive a
+    /// node's rotation to 2 pi, where modal warping's W(w) loses rank, start to diverge. No
+    /// constrained atlas row that runs bounded turns a node by more than 1 rad in a step.
+    /// > 0; infinity: off.
+    double max_step_rotation = 1.5707963267948966;
+    /// With warping, anchored, linear-force tiers: a step whose hard manipulation constraints
+    /// all hold still would gain more than 1 % of the body's modal energy beyond the work of its
+    /// forces (static hard rows do no work) is solved again with the rows' near-singular
+    /// directions left free, so the constraints miss a little there instead of pumping energy
+    /// (BodyStats::constraints_relaxed; docs/RUNTIME.md, "Hard constraints near warping's
+    /// singularity"). false: the solve as it was (kept to show the difference).
+    bool relax_singular_constraints = true;
     bool collide = true;  ///< takes part in contact (colliders, engine contacts, other bodies)
     ContactSamples contact_samples = ContactSamples::TetBoundary;  ///< the body's points tested for contact
     bool allow_sleep = true;  ///< may fall asleep at rest (ContactSettings::sleep)
@@ -158,6 +173,9 @@ struct BodyStats {
     /// [rad] for orientation constraints. 0 without hard constraints.
     double constraint_residual = 0;
     int constraint_iterations = 0;    ///< linearise-and-solve passes of the last step's constrained solve
+    /// The last step's hard rows were solved again with their near-singular directions free
+    /// (BodyDesc::relax_singular_constraints): constraint_residual says what they missed.
+    bool constraints_relaxed = false;
     /// What the last step left of the fortified interface rows (and, for free bodies, the
     /// mean-axis conditions), Euclidean norm [m; rotation rows times the model size]. With
     /// exact rigid kinematics the rows are nonlinear and are corrected until this is within

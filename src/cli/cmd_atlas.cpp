@@ -79,6 +79,7 @@ struct Outcome {
     double max_w = 0, max_w_def = 0;
     double rms = -1, max_node = -1, tip = -1;
     double boundary = 0, volume = 0, residual = 0, ref_volume = -1, distortion = 0;
+    bool step_refused = false;  // World::step refused a step: the run stopped there, finite
     double tip_disp = 0;  ///< max tip displacement / length
     double tip_rel = -1;  ///< tip error / max tip displacement
     double ms = 0;
@@ -113,6 +114,7 @@ std::string verdict(const Outcome& o) {
     if (!o.finite) return "DIVERGED";
     if (o.max_w > 100 || o.volume > 10) return "BLOW-UP (finite, geometry meaningless)";
     if (!o.bounded) return "ENERGY GAIN";
+    if (o.step_refused) return "REFUSED (a step, with a reason; finite, energy bounded)";
     if (o.c.twist != 0 && o.block_err > 0.05) return "CONSTRAINT MISS";
     if (o.c.conflict) return o.residual > 1e-3 ? "ok (least squares, as designed)" : "ok";
     if (o.rms > 0.05) return "INACCURATE (> 5%)";
@@ -131,10 +133,13 @@ std::optional<ReducedRun> timed_run(const SceneCase& sc, const ModelPtr& model, 
         // reason is in the note.
         o.failure = "run: " + run.message();
         o.verdict = "REFUSED (up front, with a reason)";
+        o.finite = o.bounded = true;  // nothing ran: the state is the finite one it was given
         return std::nullopt;
     }
     o.ran = true;
-    o.finite = run->finite;
+    // A refused step leaves the state as it was: the run so far is finite (the reason is in the note).
+    o.finite = run->finite || run->step_refused;
+    o.step_refused = run->step_refused;
     o.failure = run->failure;
     o.max_w = run->max_w;
     o.max_w_def = run->max_w_deformable;
@@ -299,7 +304,7 @@ Outcome run_case(const Case& k) {
             o.bounded = o.finite && std::isfinite(emax) && no_late_growth;
         }
     }
-    if (k.reference && o.finite) {
+    if (k.reference && o.finite && !o.step_refused) {
         ReferenceOptions rf;
         rf.frames = k.steps;
         if (driven || !pins.empty())
@@ -506,7 +511,7 @@ Outcome run_contact_case(const Case& k) {
     };
     std::ostringstream note;
     note << "max depth / diag: reduced " << g3(deepest(run->nodes));
-    if (o.finite) {
+    if (o.finite && !o.step_refused) {
         ReferenceOptions rf;
         rf.frames = k.steps;
         auto ref = run_reference(sc, m.tet_region, rf);

@@ -275,6 +275,7 @@ Result<ReducedRun> run_reduced(const SceneCase& c, const ModelPtr& model, const 
             const double step_ms = ms_since(c0);
             if (!st) {
                 run.finite = false;
+                run.step_refused = true;
                 run.failure = "step " + std::to_string(s) + ": " + st.message();
                 break;
             }

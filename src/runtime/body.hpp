@@ -3,6 +3,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <limits>
 #include <map>
 #include <memory>
 #include <optional>
@@ -23,6 +24,9 @@ struct Manip {
     int local = -1;      ///< local index of the node's copy in `region`
     Eigen::Vector3d target = Eigen::Vector3d::Zero();  ///< world point [m] or model-space rotation vector [rad]
     double stiffness = 0;  ///< 0 = hard; else spring [N/m] or [N m/rad]
+    /// The target of the last committed step (NaN before the first): a target equal to it is
+    /// static this step (plan_step's energy check of hard constraints).
+    mutable Eigen::Vector3d stepped_target = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
 };
 
 /// Cached factor of the boundary Schur complement S_bb = G_b A^-1 G_b^T for one
@@ -100,6 +104,7 @@ struct Body {
     double external_penetration = 0;
     int last_contacts = 0;
     double last_penetration = 0;
+    std::vector<double> psi_bound;        ///< per region: largest ||Psi_i||_F (check_step_rotation)
     std::vector<double> q_limit;          ///< per region: largest |q_r| check_coordinates accepts
     bool asleep = false;                  ///< at rest: not stepped (ContactSettings::sleep)
     double still_time = 0;                ///< how long it has been at rest [s]
@@ -120,6 +125,7 @@ struct Body {
     double last_residual = 0;
     double last_boundary_residual = 0;
     int last_iterations = 0;
+    bool last_relaxed = false;            ///< the last step's hard rows were relaxed (check_static_energy)
     int last_free_dofs = 0;
     int last_active = 0;
 };
@@ -147,6 +153,10 @@ struct StepWork {
     /// Exact rigid parts: plan_step's boundary rows of its last pass (rigid columns on SE(3)) and
     /// the Cholesky factor of G_b A^-1 G_b^T (reused by constrained_response).
     PassContext pass;            ///< threads for the body's own basis pass (set by the world)
+    /// Rank threshold of the manipulation block, relative to its scale: 1e-10 (rounding); the
+    /// energy check's re-solve raises it (kStaticPivot) so near-singular rows do not pump energy.
+    double pivot = 1e-10;
+    bool regularised = false;    ///< the step was re-solved by the energy check of static hard rows
     Eigen::MatrixXd Gb_e;
     Eigen::LLT<Eigen::MatrixXd> Sbb_e{Eigen::MatrixXd(0, 0)};
 };
@@ -156,6 +166,10 @@ struct StepWork {
 /// where single-precision reconstruction would overflow long before double does. O(Q) per call
 /// (the per-region limits are cached in the body). `where` starts the message.
 Status check_coordinates(Body& body, const Eigen::VectorXd& q, const std::string& where);
+/// With warping (commit_step calls it in steps with hard manipulation rows): refuses a step whose
+/// q1 would change a deformable node's modal rotation by more than BodyDesc::max_step_rotation
+/// (naming the node and the amount).
+Status check_step_rotation(Body& body, const Eigen::VectorXd& q1);
 inline constexpr double kMaxDisplacement = 1e6;
 
 /// Wakes a sleeping body (and restarts its rest timer).

@@ -31,7 +31,9 @@
 #include <Eigen/QR>
 #include <algorithm>
 #include <cmath>
+#include <iomanip>
 #include <limits>
+#include <sstream>
 
 #include "hybridmodal/warping.hpp"
 #include "runtime/body.hpp"
@@ -242,6 +244,57 @@ void free_rotor(Frame& F, double h) {
     F.R = Eigen::Quaterniond(Rp * F.P.transpose()).normalized();
 }
 
+
+// 1/2 |v|^2 + 1/2 q^T K q: the modal energy (M = I) [J].
+double modal_energy(const Body& b, const Eigen::VectorXd& q, const Eigen::VectorXd& v) {
+    return 0.5 * v.squaredNorm() + 0.5 * q.dot(b.schur.lambda.cwiseProduct(q));
+}
+
+// Hard constraints with static targets do no work, and a backward Euler or Newmark step of the
+// modal system gains no energy beyond the work of its external forces: E1 - E0 <= f.(q1 - q0)
+// (Newmark: equal, to first order). Warped position rows are nonlinear, and where modal warping
+// is singular (a node's rotation near 2 pi, W(w) losing rank) their near-singular directions take
+// huge impulses for tiny misses: a face held at a full turn gained 23-790x its energy and
+// diverged (docs/RUNTIME.md, "Hard constraints near warping's singularity"). When such a step
+// gains more than kStaticGain of the energy, it is solved again with the rows' near-singular
+// directions (pivots below kStaticPivot of the block's scale) left free: the constraint then
+// misses in them (BodyStats::constraint_residual) instead of pumping energy. Anchored bodies
+// of deformable (or warped-rigid) regions with warping, the linear-force tiers, every
+// manipulation constraint hard and static, no point forces this step.
+constexpr double kStaticGain = 1e-2;
+constexpr double kStaticPivot = 1e-4;
+}  // namespace
+
+Status plan_step(Body& b, const std::vector<const Manip*>& manips, const Eigen::Vector3d& gravity_world, double h,
+                 StepWork& w);
+
+namespace {
+Status check_static_energy(Body& b, const std::vector<const Manip*>& manips, const Eigen::Vector3d& gravity_world, double h,
+                           const Eigen::VectorXd& f, StepWork& w) {
+    if (w.pivot >= kStaticPivot || !b.desc.relax_singular_constraints || !b.desc.warping || b.desc.nonlinear || b.floating || w.exact || w.hard_rows == 0 ||
+        !b.forces.empty() || manips.empty())
+        return Status::ok();
+    for (const Manip* c : manips)
+        if (c->stiffness > 0 || !(c->target == c->stepped_target)) return Status::ok();
+    const Eigen::VectorXd v1 = w.u1.head(b.model->total_modes);
+    const double E0 = modal_energy(b, b.q, b.v), E1 = modal_energy(b, w.q1, v1);
+    const double gain = E1 - E0 - f.dot(w.q1 - b.q);
+    // Below the energy of the body moving at 1e-6 of its diagonal per second: rounding.
+    double mass = 0;
+    for (const auto& R : b.model->regions) mass += R.mass;
+    const double floor = 0.5 * mass * std::pow(1e-6 * b.model->bbox_diagonal, 2);
+    if (!(gain > kStaticGain * std::max(E0, E1) + floor)) return Status::ok();
+    StepWork r;
+    r.pass = w.pass;
+    r.pivot = kStaticPivot;
+    if (auto st = plan_step(b, manips, gravity_world, h, r); !st) return st;
+    const double gain_r = modal_energy(b, r.q1, r.u1.head(b.model->total_modes)) - E0 - f.dot(r.q1 - b.q);
+    if (gain_r < gain) {
+        r.regularised = true;
+        w = std::move(r);
+    }
+    return Status::ok();
+}
 }  // namespace
 
 Status plan_step(Body& b, const std::vector<const Manip*>& manips, const Eigen::Vector3d& gravity_world, double h,
@@ -411,7 +464,8 @@ Status plan_step(Body& b, const std::vector<const Manip*>& manips, const Eigen::
                     // below 1e-10 of the largest pivot, as before).
                     const double tmax = T.colwise().norm().maxCoeff();
                     Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod;
-                    cod.setThreshold(tmax > 1e-10 * scale && tmax > 0 ? std::max(1e-10, 1e-10 * scale / tmax) : 1.0);
+                    const double pv = w.pivot;
+                    cod.setThreshold(tmax > pv * scale && tmax > 0 ? std::max(pv, pv * scale / tmax) : 1.0);
                     cod.compute(T);
                     mu_m = cod.solve(tr);
                     rank = static_cast<int>(cod.rank());
@@ -501,7 +555,7 @@ Status plan_step(Body& b, const std::vector<const Manip*>& manips, const Eigen::
     w.residual = residual;
     w.orient_miss2 = orient_miss2;
     w.contact = false;
-    return Status::ok();
+    return check_static_energy(b, manips, gravity_world, h, f, w);
 }
 
 Status commit_step(Body& b, StepWork& w) {
@@ -521,6 +575,8 @@ Status commit_step(Body& b, StepWork& w) {
     if (!q1.allFinite() || !v1.allFinite() || !V1.allFinite() || !W1.allFinite())
         return Status::error("step: the solve produced non-finite values; state left unchanged");
     if (auto st = check_coordinates(b, q1, "step: the solve diverged"); !st) return st;
+    if (w.hard_rows > 0)
+        if (auto st = check_step_rotation(b, q1); !st) return st;
     if (b.floating) {
         Frame F = b.frame;  // committed only when finite
         if (frame_in_kkt) {
@@ -544,6 +600,7 @@ Status commit_step(Body& b, StepWork& w) {
         b.frame = F;
         sync_transform(b);
     }
+    for (const Manip* c : manips) c->stepped_target = c->target;
     b.q = q1;
     b.v = v1;
     // The frame turns with the inertia of the new shape (angular momentum kept): the kinetic
@@ -579,6 +636,7 @@ Status commit_step(Body& b, StepWork& w) {
     b.last_residual = residual;
     b.last_boundary_residual = m.boundary_rank > 0 ? (m.boundary_G * q1).norm() : 0.0;
     b.last_iterations = w.iterations;
+    b.last_relaxed = w.regularised;
     b.last_free_dofs = std::max(0, w.free);
     b.last_active = static_cast<int>(manips.size());
     return Status::ok();
@@ -712,6 +770,42 @@ Status check_coordinates(Body& b, const Eigen::VectorXd& q, const std::string& w
             return Status::error(where + ": region '" + R.name + "' coordinates of norm " + std::to_string(n) +
                                  " would displace nodes by more than " + std::to_string(kMaxDisplacement) +
                                  " bounding-box diagonals (limit " + std::to_string(b.q_limit[r]) + "); state left unchanged");
+    }
+    return Status::ok();
+}
+
+Status check_step_rotation(Body& b, const Eigen::VectorXd& q1) {
+    const Model& m = *b.model;
+    const double limit = b.desc.max_step_rotation;
+    if (!b.desc.warping || !std::isfinite(limit)) return Status::ok();
+    if (b.psi_bound.size() != m.regions.size()) {
+        b.psi_bound.assign(m.regions.size(), 0.0);
+        for (size_t r = 0; r < m.regions.size(); ++r) {
+            const auto& R = m.regions[r];
+            for (int i = 0; i < R.local_nodes() && R.modes(); ++i)
+                b.psi_bound[r] = std::max(b.psi_bound[r], R.psi.middleRows(3 * i, 3).norm());
+        }
+    }
+    for (size_t r = 0; r < m.regions.size(); ++r) {
+        const auto& R = m.regions[r];
+        if (R.kind == RegionKind::Rigid || R.modes() == 0) continue;
+        const Eigen::VectorXd dq = q1.segment(R.offset, R.modes()) - b.q.segment(R.offset, R.modes());
+        if (!(b.psi_bound[r] * dq.norm() > limit)) continue;  // |Psi_i dq| <= ||Psi_i||_F |dq|: cheap, usually enough
+        int worst = 0;
+        double dw = 0;
+        for (int i = 0; i < R.local_nodes(); ++i) {
+            const double n = (R.psi.middleRows(3 * i, 3) * dq).norm();
+            if (n > dw) dw = n, worst = i;
+        }
+        if (dw > limit) {
+            std::ostringstream msg;
+            msg << "step: region '" << R.name << "' node " << R.nodes[worst] << " would turn by " << std::setprecision(3) << dw
+                << " rad in this step, more than max_step_rotation (" << limit
+                << " rad): the step does not resolve it, and modal warping is singular where a node's rotation reaches 2 pi"
+                   " (hard constraints held there diverge); state left unchanged. Soften or slow the constraints, take"
+                   " smaller steps, or use the nonlinear tier with warping";
+            return Status::error(msg.str());
+        }
     }
     return Status::ok();
 }

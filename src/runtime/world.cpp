@@ -184,6 +184,9 @@ Result<BodyId> World::create_body(ModelPtr model, const BodyDesc& desc) {
                                        std::to_string(desc.max_constraint_iterations) + ")");
     if (!std::isfinite(desc.constraint_tolerance) || !(desc.constraint_tolerance > 0))
         return Result<BodyId>::failure("create_body: constraint_tolerance must be finite and > 0");
+    if (!(desc.max_step_rotation > 0))
+        return Result<BodyId>::failure("create_body: max_step_rotation must be > 0 (infinity: off), got " +
+                                       std::to_string(desc.max_step_rotation));
     if (auto st = check_movable(*model); !st) return Result<BodyId>::failure("create_body: " + st.message());
     if (desc.nonlinear) {
         // Linear kinematics (x = X + Phi q) cannot carry a rigid region's exact motion; the
@@ -794,6 +797,7 @@ Result<BodyStats> World::stats(BodyId id) const {
     s.large_twist = s.max_modal_rotation > kLargeTwist;
     s.constraint_residual = b->last_residual;
     s.constraint_iterations = b->last_iterations;
+    s.constraints_relaxed = b->last_relaxed;
     s.boundary_residual = b->last_boundary_residual;
     s.contacts = b->last_contacts;
     s.asleep = b->asleep;
