@@ -146,3 +146,54 @@ TEST_CASE("a face bent to a full turn: the step that would turn a node too far i
         if (!id) CHECK(id.message().find("max_step_rotation") != std::string::npos);
     }
 }
+
+// The rotation-aware nonlinear tier takes its elastic forces through the exact Jacobian of the
+// warped positions; its point forces then go the same way (J^T F, the consistent projection).
+// The paper's rotated form Phi^T R^T F is no gradient: on the atlas's undamped 1e4 N tip force it
+// gained 62-103x the work put in, the bar swinging its nodes past 2 pi of rotation.
+TEST_CASE("rotation-aware tier: a 1e4 N tip force is energy-bounded with J^T F, not with the rotated projection") {
+    auto s = hmtest::one_region_scene(1e6, 0.45, 1000, 20);
+    s.anchors.push_back({{-0.01, -1, -1}, {0.01, 1, 1}});
+    s.simulation.nonlinear = true;
+    s.simulation.warping = true;
+    const auto model = hmtest::share(bake(hmtest::box_mesh(8, 2, 2, 1.0, 0.2, 0.2), nullptr, s));
+    std::vector<int> face;
+    for (int i = 0; i < static_cast<int>(model->rest_positions.size()); ++i)
+        if (std::abs(model->rest_positions[i].x() - 1.0) < 1e-9) face.push_back(i);
+    REQUIRE(face.size() == 9);
+    const Eigen::Vector3d F(0, -1e4 / 9, 0);
+    auto run = [&](ForceProjection fp, double& w_max) {
+        WorldDesc wd;
+        wd.gravity.setZero();
+        wd.threads = 1;
+        World world(wd);
+        BodyDesc d;
+        d.nonlinear = d.warping = true;
+        d.force_projection = fp;
+        auto body = world.create_body(model, d);
+        REQUIRE(body);
+        double e_max = 0, work_max = 0;
+        w_max = 0;
+        std::vector<Eigen::Vector3d> x;
+        for (int step = 0; step < 200; ++step) {
+            for (int n : face) REQUIRE(world.add_node_force(*body, n, F));
+            if (!world.step(0.01)) return std::numeric_limits<double>::infinity();
+            auto st = world.stats(*body);
+            REQUIRE(st);
+            REQUIRE(world.node_positions(*body, x));
+            double work = 0;  // of the constant tip load: F . (x - X) summed over the face
+            for (int n : face) work += F.dot(x[n] - model->rest_positions[n]);
+            e_max = std::max(e_max, st->kinetic_energy + st->elastic_energy);
+            work_max = std::max(work_max, work);
+            w_max = std::max(w_max, st->max_modal_rotation);
+        }
+        return e_max / work_max;
+    };
+    double w_consistent = 0, w_rotated = 0;
+    const double consistent = run(ForceProjection::Consistent, w_consistent);
+    const double rotated = run(ForceProjection::Rotated, w_rotated);
+    MESSAGE("E_max / W_in: J^T F " << consistent << " (max |w| " << w_consistent << " rad), rotated " << rotated
+                                    << " (max |w| " << w_rotated << " rad)");
+    CHECK(consistent <= 1.1);  // the atlas's bound (a step of the linearised forces is not exact)
+    CHECK(rotated > 5);
+}

@@ -84,8 +84,10 @@ enum class RigidKinematics : uint8_t {
 ///   conservative on the warped shape: a soft body under gravity cannot gain energy.
 /// - Rotated: the modal-warping paper's f_q = sum_i Phi_i^T R(w_i)^T f_i, not the gradient of
 ///   any potential; soft bodies under their own weight gain energy (docs/STABILITY.md).
-/// Without warping both are Phi_i^T f_i. Rigid regions project as before in both, and point
-/// forces (World::add_node_force / add_region_force) always project rotated (docs/RUNTIME.md).
+/// Without warping both are Phi_i^T f_i. Rigid regions project as before in both. Point forces
+/// (World::add_node_force / add_region_force) project rotated in the warped tier; in the
+/// rotation-aware nonlinear tier (nonlinear + warping) they follow this choice, J^T f when
+/// Consistent (docs/RUNTIME.md "Force projection").
 enum class ForceProjection : uint8_t { Consistent = 0, Rotated = 1 };
 
 struct SimulationDesc {

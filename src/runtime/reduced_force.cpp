@@ -68,16 +68,30 @@ Eigen::VectorXd reduced_force(const Body& body, const ForceField& field, const P
             }
         }
     }
-    // Point forces: per node, exact (double), always rotated (Phi^T R(w)^T F). Their consistent
-    // form J^T F, taken at the start of the step like every load, is unstable for a large load
-    // on one node: its change over a step (the load stiffness) then dwarfs K, and a 1e4 N tip
-    // force on the stability atlas's bar went from bounded (E_max / W_in 0.45) to an energy gain
-    // (1.83) and 15 rad of rotation (docs/STABILITY.md). The distributed fields above do not.
+    // Point forces: per node, exact (double), rotated (Phi^T R(w)^T F) in the warped tier. Their
+    // consistent form J^T F, taken at the start of the step like every load, is unstable there for
+    // a large load on one node: its change over a step (the load stiffness) then dwarfs K, and a
+    // 1e4 N tip force on the stability atlas's bar went from bounded (E_max / W_in 0.45) to an
+    // energy gain (1.83) and 15 rad of rotation (docs/STABILITY.md). The distributed fields above
+    // do not. The rotation-aware nonlinear tier (nonlinear + warping) takes its elastic forces
+    // through the exact Jacobian J = W Phi + dW/dw(Phi q) Psi, and with the consistent projection
+    // its point forces go the same way, J^T F = d(F.x)/dq: there the rotated form gained 61.9x the
+    // work put in on that 1e4 N force, J^T F stays bounded (0.74) and is 8x more accurate
+    // (docs/RUNTIME.md "Force projection").
+    const bool point_jacobian = warping && body.desc.nonlinear && body.desc.force_projection == ForceProjection::Consistent;
     for (const auto& [c, F] : body.forces) {
         const auto& R = m.regions[m.copy_region[c]];
         const int k = R.modes(), l = m.copy_local[c];
         if (k == 0) continue;
         const Eigen::Map<const Eigen::VectorXd> qr(body.q.data() + R.offset, k);
+        if (point_jacobian && R.kind == RegionKind::Deformable) {
+            const auto phi = R.phi.middleRows<3>(3 * l);
+            const auto psi = R.psi.middleRows<3>(3 * l);
+            const Eigen::Vector3d w = psi * qr, uL = phi * qr;
+            const Eigen::Vector3d Fw = warp::W<double>(w).transpose() * F;  // J^T F = Phi^T W^T F + Psi^T (dW/dw)^T F
+            f.segment(R.offset, k) += phi.transpose() * Fw + psi.transpose() * (warp::dW_dw<double>(w, uL).transpose() * F);
+            continue;
+        }
         const Eigen::Vector3d Fl = warping ? warp::apply_RT<double>(R.psi.middleRows<3>(3 * l) * qr, F) : F;
         f.segment(R.offset, k) += R.phi.middleRows<3>(3 * l).transpose() * Fl;
     }
