@@ -214,6 +214,28 @@ TEST_CASE("cli: bench, tradeoff (+ --replot), autobake and atlas run and write w
         CHECK(text.find("| base |") != std::string::npos);
         CHECK(text.find("| ok |") != std::string::npos);
     }
+    {
+        // The face bends: every row finite and energy-bounded; the two held at a full turn are
+        // refused at a step (max_step_rotation) and say so (docs/STABILITY.md).
+        const std::string js = tmp_path("hm_atlas_face.json");
+        const auto r = run_tool("atlas --only face-bend --quiet --json " + js);
+        REQUIRE_MESSAGE(r.status == 0, r.out);
+        std::ifstream f(js);
+        const auto j = nlohmann::json::parse(f);
+        REQUIRE(j.size() == 18);
+        int refused = 0;
+        for (const auto& row : j) {
+            CAPTURE(row["case"].get<std::string>());
+            CHECK(row["finite"].get<bool>());
+            CHECK(row["bounded"].get<bool>());
+            if (row["step_refused"].get<bool>()) {
+                ++refused;
+                CHECK(row["case"].get<std::string>().find("2 pi") != std::string::npos);
+                CHECK(row["failure"].get<std::string>().find("max_step_rotation") != std::string::npos);
+            }
+        }
+        CHECK(refused == 2);
+    }
 }
 
 TEST_CASE("cli: a budget that is not met exits 3 from bake and from autobake, with the model written; usage errors exit 2") {

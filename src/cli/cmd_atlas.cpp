@@ -708,7 +708,7 @@ int run_atlas(const AtlasArgs& a) {
                          {"rms_mean", o.rms},        {"max_node_error", o.max_node}, {"tip_error", o.tip},
                          {"volume_change", o.volume}, {"reference_volume_change", o.ref_volume},
                          {"boundary_deviation", o.boundary}, {"constraint_residual", o.residual},
-                         {"rigid_distortion", o.distortion}, {"ms_per_step", o.ms}, {"failure", o.failure}, {"note", o.note},
+                         {"rigid_distortion", o.distortion}, {"ms_per_step", o.ms}, {"failure", o.failure}, {"step_refused", o.step_refused}, {"note", o.note},
                          {"E", o.c.E}, {"nu", o.c.nu}, {"dt", o.c.dt}, {"steps", o.c.steps}, {"scale", o.c.scale},
                          {"tip_force", o.c.tip_force}, {"twist", o.c.twist}, {"modes", o.c.modes}, {"pins", o.c.pins},
                          {"total_modes", o.total_modes}, {"driven_block_error", o.block_err}, {"free_dofs", o.free_dofs}});
