@@ -263,22 +263,22 @@ double modal_energy(const Body& b, const Eigen::VectorXd& q, const Eigen::Vector
 // manipulation constraint hard and static, no point forces this step.
 constexpr double kStaticGain = 1e-2;
 constexpr double kStaticPivot = 1e-4;
-}  // namespace
 
-Status plan_step(Body& b, const std::vector<const Manip*>& manips, const Eigen::Vector3d& gravity_world, double h,
-                 StepWork& w);
-
-namespace {
+// plan_step's last act (body.hpp declares plan_step, which the re-solve calls; the re-solve's
+// own pivot is kStaticPivot, so it does not check again).
 Status check_static_energy(Body& b, const std::vector<const Manip*>& manips, const Eigen::Vector3d& gravity_world, double h,
                            const Eigen::VectorXd& f, StepWork& w) {
-    if (w.pivot >= kStaticPivot || !b.desc.relax_singular_constraints || !b.desc.warping || b.desc.nonlinear || b.floating || w.exact || w.hard_rows == 0 ||
-        !b.forces.empty() || manips.empty())
+    if (w.pivot >= kStaticPivot || !b.desc.relax_singular_constraints || !b.desc.warping || b.desc.nonlinear ||
+        b.floating || w.exact || w.hard_rows == 0 || !b.forces.empty())
         return Status::ok();
     for (const Manip* c : manips)
         if (c->stiffness > 0 || !(c->target == c->stepped_target)) return Status::ok();
-    const Eigen::VectorXd v1 = w.u1.head(b.model->total_modes);
-    const double E0 = modal_energy(b, b.q, b.v), E1 = modal_energy(b, w.q1, v1);
-    const double gain = E1 - E0 - f.dot(w.q1 - b.q);
+    const int Q = b.model->total_modes;
+    const double E0 = modal_energy(b, b.q, b.v);
+    auto energy = [&](const StepWork& s) { return modal_energy(b, s.q1, s.u1.head(Q)); };
+    // The energy a step ends with (E1) beyond E0 and the work of its forces.
+    auto gain_of = [&](const StepWork& s, double E1) { return E1 - E0 - f.dot(s.q1 - b.q); };
+    const double E1 = energy(w), gain = gain_of(w, E1);
     // Below the energy of the body moving at 1e-6 of its diagonal per second: rounding.
     double mass = 0;
     for (const auto& R : b.model->regions) mass += R.mass;
@@ -288,8 +288,7 @@ Status check_static_energy(Body& b, const std::vector<const Manip*>& manips, con
     r.pass = w.pass;
     r.pivot = kStaticPivot;
     if (auto st = plan_step(b, manips, gravity_world, h, r); !st) return st;
-    const double gain_r = modal_energy(b, r.q1, r.u1.head(b.model->total_modes)) - E0 - f.dot(r.q1 - b.q);
-    if (gain_r < gain) {
+    if (gain_of(r, energy(r)) < gain) {
         r.regularised = true;
         w = std::move(r);
     }

@@ -8,6 +8,8 @@
 #include "test_util.hpp"
 #include "vk/vk_test_util.hpp"
 
+using hmtest::cpu_vs_vulkan;
+using hmtest::Frames;
 using hmtest::vulkan_or_skip;
 
 TEST_CASE("vulkan: a soft body with a rigid core dropped on the ground, its core turned: same as the CPU backend") {
@@ -18,8 +20,7 @@ TEST_CASE("vulkan: a soft body with a rigid core dropped on the ground, its core
     for (size_t r = 0; r < model->regions.size(); ++r)
         if (model->regions[r].kind == hm::RegionKind::Rigid) rigid = static_cast<int>(r);
     REQUIRE(rigid >= 0);
-    auto run = [&](std::unique_ptr<hm::ReconstructionBackend> backend, std::vector<std::vector<float>>& frames,
-                   Eigen::VectorXd& q_end) {
+    auto run = [&](std::unique_ptr<hm::ReconstructionBackend> backend, Frames& frames, Eigen::VectorXd& q_end) {
         hm::World world(hm::WorldDesc{Eigen::Vector3d(0, -9.81, 0), nullptr, 1, {}});
         if (backend) world.set_backend(std::move(backend));
         auto ground = hm::Collider::plane(Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitY(), {0.6, 0.2});
@@ -42,18 +43,8 @@ TEST_CASE("vulkan: a soft body with a rigid core dropped on the ground, its core
         REQUIRE(world.get_state(*body, q_end, v).is_ok());
         CHECK(world.stats(*body)->contacts > 0);
     };
-    std::vector<std::vector<float>> cpu, gpu;
-    Eigen::VectorXd q_cpu, q_gpu;
-    run(nullptr, cpu, q_cpu);
-    run(std::move(vk), gpu, q_gpu);
-    REQUIRE(cpu.size() == gpu.size());
-    // The step runs on the CPU whatever the backend: bit-identical states.
-    CHECK((q_cpu - q_gpu).cwiseAbs().maxCoeff() == 0.0);
-    double worst = 0;
-    for (size_t f = 0; f < cpu.size(); ++f) {
-        REQUIRE(cpu[f].size() == gpu[f].size());
-        for (size_t i = 0; i < cpu[f].size(); ++i) worst = std::max(worst, double(std::abs(cpu[f][i] - gpu[f][i])));
-    }
+    Frames cpu;
+    const double worst = cpu_vs_vulkan(run, std::move(vk), cpu);  // also: bit-identical states
     MESSAGE("contact + exact rigid core, CPU vs Vulkan render positions: worst " << worst / model->bbox_diagonal << " of the diagonal");
     CHECK(worst < 2e-6 * model->bbox_diagonal);
 }

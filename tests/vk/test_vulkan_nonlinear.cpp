@@ -6,36 +6,14 @@
 
 #include <algorithm>
 #include <cstdlib>
-#include <functional>
 
 #include "test_util.hpp"
 #include "vk/vk_test_util.hpp"
 
 using hmtest::vulkan_or_skip;
 
-namespace {
-
-using Frames = std::vector<std::vector<float>>;
-using RunFn = std::function<void(std::unique_ptr<hm::ReconstructionBackend>, Frames&, Eigen::VectorXd&)>;
-
-// Runs `run` on the CPU backend and on `vk`: the states must be bit-identical (the step is the
-// CPU's whatever the backend); returns the largest render-position difference [m] over the frames.
-double cpu_vs_vulkan(const RunFn& run, std::unique_ptr<hm::ReconstructionBackend> vk, Frames& cpu) {
-    Frames gpu;
-    Eigen::VectorXd q_cpu, q_gpu;
-    run(nullptr, cpu, q_cpu);
-    run(std::move(vk), gpu, q_gpu);
-    REQUIRE(cpu.size() == gpu.size());
-    CHECK((q_cpu - q_gpu).cwiseAbs().maxCoeff() == 0.0);
-    double worst = 0;
-    for (size_t f = 0; f < cpu.size(); ++f) {
-        REQUIRE(cpu[f].size() == gpu[f].size());
-        for (size_t i = 0; i < cpu[f].size(); ++i) worst = std::max(worst, double(std::abs(cpu[f][i] - gpu[f][i])));
-    }
-    return worst;
-}
-
-}  // namespace
+using hmtest::cpu_vs_vulkan;
+using hmtest::Frames;
 
 TEST_CASE("vulkan: a free soft box in the nonlinear tier, thrown onto the ground: same as the CPU backend") {
     auto vk = vulkan_or_skip();
