@@ -89,6 +89,10 @@ struct Body {
     std::vector<uint32_t> constraints;    ///< constraint slots (world-level) on this body
     std::vector<ExternalContact> external;  ///< engine contacts for the next step
     ContactSampling contact_sampling;     ///< samples and their clusters (built on first contact)
+    /// This step's start-of-step world positions of the samples reconstructed so far (valid where
+    /// contact_x0_have; cleared by each step's first contact pass, reused by its correction pass).
+    std::vector<Eigen::Vector3d> contact_x0;
+    std::vector<uint8_t> contact_x0_have;
     /// Last step's contact impulses per (other side, sample): collider or body address, sample
     /// index -> world impulse per unit step [N] (warm start of the next step's solve).
     std::map<std::pair<const void*, int>, Eigen::Vector3d> contact_warm;
@@ -190,6 +194,10 @@ Eigen::VectorXd q_step_from(const Body& body, const StepWork& work, const Eigen:
 /// the step per unit change of u1 (linearised at q1; rigid columns on SE(3), frame columns).
 Eigen::MatrixXd point_velocity_rows(const Body& body, StepWork& work,
                                     const std::vector<std::pair<int, double>>& copies);
+/// The same rows for contact sample k of `sampling` (from its gathered basis rows), rotated into
+/// the contact frame: out = B^T rows (3 x D, or Q for an anchored body).
+void sample_velocity_rows(const Body& body, StepWork& work, const ContactSampling& sampling, int k,
+                          const Eigen::Matrix3d& B, Eigen::Ref<Eigen::MatrixXd> out);
 /// World position of that point at the start of the step and at the end reached with u1.
 Eigen::Vector3d point_start(const Body& body, const std::vector<std::pair<int, double>>& copies);
 Eigen::Vector3d point_end(const Body& body, const StepWork& work, const std::vector<std::pair<int, double>>& copies);

@@ -3,6 +3,8 @@
 
 #include "hybridmodal/warping.hpp"
 
+#include <Eigen/Eigenvalues>
+
 #include <algorithm>
 #include <cmath>
 #include <map>
@@ -38,6 +40,7 @@ ContactSampling build_contact_sampling(const Model& m, bool render_surface) {
     // Rest point of every sample, and its copies' rows gathered.
     std::vector<Eigen::Vector3d> rest(s.samples.size(), Eigen::Vector3d::Zero());
     s.rows.resize(s.samples.size());
+    s.gain.resize(s.samples.size());
     for (size_t i = 0; i < s.samples.size(); ++i)
         for (const auto& [copy, w] : s.samples[i]) {
             const int r = m.copy_region[copy], l = m.copy_local[copy];
@@ -49,8 +52,17 @@ ContactSampling build_contact_sampling(const Model& m, bool render_surface) {
             c.rows.resize(6, R.modes());
             if (R.modes()) c.rows.topRows(3) = R.phi.middleRows(3 * l, 3), c.rows.bottomRows(3) = R.psi.middleRows(3 * l, 3);
             rest[i] += w * c.rest;
+            if (R.modes()) {
+                const Eigen::Matrix3d gram = c.rows.topRows(3) * c.rows.topRows(3).transpose();
+                const double sigma = std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(gram, Eigen::EigenvaluesOnly).eigenvalues().maxCoeff()));
+                auto& g = s.gain[i];
+                auto it = std::find_if(g.begin(), g.end(), [&](const auto& e) { return e.first == r; });
+                if (it == g.end()) g.emplace_back(r, 0.0), it = g.end() - 1;
+                it->second += std::abs(w) * sigma;
+            }
             s.rows[i].push_back(std::move(c));
         }
+    s.rest = rest;
     const double diag = m.bbox_diagonal > 0 ? m.bbox_diagonal : 1.0;
     const double cell = diag / kCellsPerDiagonal;
     std::map<std::tuple<long, long, long>, int> index;
@@ -85,6 +97,12 @@ double cluster_reach(const SampleCluster& c, const Eigen::VectorXd& abs_q) {
     return c.reach.dot(abs_q) * (1 + 1e-9);
 }
 
+double sample_reach(const ContactSampling& s, int k, const std::vector<double>& region_norm) {
+    double r = 0;
+    for (const auto& [region, g] : s.gain[static_cast<size_t>(k)]) r += g * region_norm[static_cast<size_t>(region)];
+    return r * (1 + 1e-9) + 1e-12 * s.rest[static_cast<size_t>(k)].norm();  // (rounding of the eigenvalue and the norms)
+}
+
 Eigen::Vector3d sample_position(const ContactSampling& s, const Model& m, int k, const double* q, bool warping) {
     Eigen::Vector3d x = Eigen::Vector3d::Zero();
     for (const auto& c : s.rows[static_cast<size_t>(k)]) {
@@ -92,8 +110,15 @@ Eigen::Vector3d sample_position(const ContactSampling& s, const Model& m, int k,
         Eigen::Vector3d p = c.rest;
         if (R.modes()) {
             const Eigen::Map<const Eigen::VectorXd> qr(q + R.offset, R.modes());
-            const Eigen::Vector3d uL = c.rows.topRows(3) * qr;
-            p += warping ? warp::apply_W<double>(Eigen::Vector3d(c.rows.bottomRows(3) * qr), uL) : uL;
+            Eigen::Vector3d uL;  // (three dot products of contiguous rows: no general product for 3 x k)
+            for (int d = 0; d < 3; ++d) uL[d] = c.rows.row(d).dot(qr);
+            if (warping) {
+                Eigen::Vector3d w;
+                for (int d = 0; d < 3; ++d) w[d] = c.rows.row(3 + d).dot(qr);
+                p += warp::apply_W<double>(w, uL);
+            } else {
+                p += uL;
+            }
         }
         x += c.weight * p;
     }

@@ -49,6 +49,11 @@ struct ContactSampling {
         Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> rows;  ///< 6 x k: Phi (3), Psi (3)
     };
     std::vector<std::vector<CopyRows>> rows;  ///< per sample
+    /// Per sample: its rest point [m] and, per region of its copies, the gain g_r = sum over the
+    /// copies in r of |w| ||Phi_copy||_2 (spectral norm of the copy's 3 x k rows), so that
+    /// |x(q) - rest| <= sum_r g_r |q_r| (the per-sample bound below the cluster's).
+    std::vector<Eigen::Vector3d> rest;
+    std::vector<std::vector<std::pair<int, double>>> gain;
 };
 
 /// The node copies and non-zero weights of an embedded point.
@@ -69,6 +74,9 @@ struct ClusterBall {
 
 /// Displacement bound reach . |q| of a cluster [m] (model space); `abs_q` = |q| elementwise.
 double cluster_reach(const SampleCluster& c, const Eigen::VectorXd& abs_q);
+
+/// Displacement bound of sample k [m] (model space); `region_norm` = |q_r| per region.
+double sample_reach(const ContactSampling& s, int k, const std::vector<double>& region_norm);
 
 /// Model-space position of sample k at coordinates q (the backends' maths: X + W(Psi q) Phi q
 /// per copy, weighted), from the gathered rows.

@@ -38,6 +38,7 @@ struct Contact {
     double mu = 0.5, e = 0, target = 0;
     double tol = 0;             ///< velocity tolerance of the sweeps [m/s]
     int ca = -1, cb = -1;       ///< first row of this contact in its bodies' row blocks
+    int sample = -1;            ///< pa is this contact sample of body a (its gathered rows), or -1
     std::pair<const void*, int> key{nullptr, -1};  ///< (other side, sample) for the warm start
     Eigen::Matrix3d W = Eigen::Matrix3d::Zero();
     Eigen::Vector3d lambda = Eigen::Vector3d::Zero();
@@ -161,20 +162,34 @@ Eigen::Vector3d barycentric(const Eigen::Vector3d& p, const Eigen::Vector3d& a, 
 
 
 // Per body: the cluster balls of this step and the samples' world points, reconstructed only
-// for clusters that can touch something (contact_broadphase.hpp).
+// for clusters, and then samples, that can touch something (contact_broadphase.hpp).
 struct BodyPoints {
     const ContactSampling* sampling = nullptr;
     std::vector<ClusterBall> balls;
     Eigen::AlignedBox3d box;                 ///< holds every swept ball
-    std::vector<Eigen::Vector3d> x0, x1;     ///< per sample (valid where `have`)
+    std::vector<Eigen::Vector3d>* x0 = nullptr;  ///< per sample (the body's cache: the start is the same in both passes)
+    std::vector<uint8_t>* have0 = nullptr;
+    std::vector<Eigen::Vector3d> x1;         ///< per sample (valid where `have`)
     std::vector<uint8_t> have;
+    std::vector<double> n0, n1;              ///< |q_r| per region at the start and the end
+    double stretch = 1;                      ///< of the end-of-step map (end_world)
 
     void ensure(const Body& b, const StepWork& w, int k) {
-        if (have[static_cast<size_t>(k)]) return;
+        const auto i = static_cast<size_t>(k);
+        if (have[i]) return;
         const Model& m = *b.model;
-        x0[static_cast<size_t>(k)] = b.desc.transform * sample_position(*sampling, m, k, b.q.data(), b.desc.warping);
-        x1[static_cast<size_t>(k)] = end_world(b, w, sample_position(*sampling, m, k, w.q1.data(), b.desc.warping));
-        have[static_cast<size_t>(k)] = 1;
+        if (!(*have0)[i]) (*x0)[i] = b.desc.transform * sample_position(*sampling, m, k, b.q.data(), b.desc.warping), (*have0)[i] = 1;
+        x1[i] = end_world(b, w, sample_position(*sampling, m, k, w.q1.data(), b.desc.warping));
+        have[i] = 1;
+    }
+    /// Sample k's ball over the step from its rest point and bound (as a cluster's, for one member).
+    [[nodiscard]] ClusterBall sample_ball(const Body& b, const StepWork& w, int k) const {
+        const Eigen::Vector3d& X = sampling->rest[static_cast<size_t>(k)];
+        ClusterBall ball;
+        ball.c0 = b.desc.transform * X;
+        ball.c1 = end_world(b, w, X);
+        ball.r = std::max(sample_reach(*sampling, k, n0), sample_reach(*sampling, k, n1) * stretch);
+        return ball;
     }
 };
 
@@ -185,18 +200,23 @@ BodyPoints body_points(Body& b, const StepWork& w) {
     BodyPoints P;
     P.sampling = &b.contact_sampling;
     const size_t n = P.sampling->samples.size();
-    P.x0.resize(n), P.x1.resize(n), P.have.assign(n, 0);
+    if (b.contact_x0_have.size() != n) b.contact_x0.assign(n, Eigen::Vector3d::Zero()), b.contact_x0_have.assign(n, 0);
+    P.x0 = &b.contact_x0, P.have0 = &b.contact_x0_have;
+    P.x1.resize(n), P.have.assign(n, 0);
     // End-of-step map of a model point (end_world): affine, its linear part stretches by at
     // most sqrt(1 + h^2 |W1|^2) (the first-order frame rotation).
-    double stretch = 1;
-    if (b.floating) stretch = std::sqrt(1 + std::pow(w.h * w.u1.tail<3>().norm(), 2));
+    if (b.floating) P.stretch = std::sqrt(1 + std::pow(w.h * w.u1.tail<3>().norm(), 2));
     const Eigen::VectorXd n0 = b.q.cwiseAbs(), n1 = w.q1.cwiseAbs();
+    for (const auto& R : m.regions) {
+        P.n0.push_back(R.modes() ? b.q.segment(R.offset, R.modes()).norm() : 0.0);
+        P.n1.push_back(R.modes() ? w.q1.segment(R.offset, R.modes()).norm() : 0.0);
+    }
     for (const auto& c : P.sampling->clusters) {
         ClusterBall ball;
         ball.c0 = b.desc.transform * c.center;
         ball.c1 = end_world(b, w, c.center);
         const double r0 = c.radius + cluster_reach(c, n0);
-        const double r1 = (c.radius + cluster_reach(c, n1)) * stretch;
+        const double r1 = (c.radius + cluster_reach(c, n1)) * P.stretch;
         ball.r = std::max(r0, r1);
         P.balls.push_back(ball);
         const double R = ball.swept_radius();
@@ -206,6 +226,16 @@ BodyPoints body_points(Body& b, const StepWork& w) {
     return P;
 }
 
+// A ball that moves from c0 to c1 over the step cannot come within `margin` of collider c: its
+// swept ball relative to the collider (which moves by h v at the end, and turns) stays farther
+// (signed distances are exact distances, so 1-Lipschitz).
+bool far_from(const Collider& c, const ClusterBall& ball, double h, double margin) {
+    const double spin = h * c.velocity().angular.norm();
+    const Eigen::Vector3d c1r = ball.c1 - h * c.velocity_at(ball.c1);
+    const double R = std::max(ball.r, ball.r * (1 + spin)) + 0.5 * (c1r - ball.c0).norm();
+    const ContactQuery far = c.query(0.5 * (ball.c0 + c1r));
+    return std::isfinite(far.phi) && far.phi > R + margin;
+}
 
 // Exact solve on the active set the sweeps found: an active-set (Newton) step on the contact
 // LCP. Projected Gauss-Seidel converges slowly on a soft body with many contacts, and a sweep
@@ -230,26 +260,39 @@ bool polish(std::vector<Contact>& contacts, const std::vector<Eigen::MatrixXd>& 
     int pressing = 0;
     for (const auto& c : contacts) pressing += c.lambda[0] > 0 ? 1 : 0;
     if (n == 0 || n > kPolishCandidates || pressing > kPolishContacts) return false;
-    const int nb = static_cast<int>(G.size());
-    std::vector<Eigen::MatrixXd> Wb(nb);  // per body: its rows times its responses
-    for (int i = 0; i < nb; ++i)
-        if (G[i].rows() > 0) Wb[i] = G[i] * Z[i];
-    auto block = [&](const Contact& c, const Contact& d) {
-        Eigen::Matrix3d w = Eigen::Matrix3d::Zero();
-        if (c.a == d.a) w += Wb[c.a].block<3, 3>(c.ca, d.ca);
-        if (d.b >= 0 && c.a == d.b) w -= Wb[c.a].block<3, 3>(c.ca, d.cb);
-        if (c.b >= 0 && c.b == d.a) w -= Wb[c.b].block<3, 3>(c.cb, d.ca);
-        if (c.b >= 0 && d.b >= 0 && c.b == d.b) w += Wb[c.b].block<3, 3>(c.cb, d.cb);
-        return w;
+    // The Delassus operator's block columns, built only for the contacts that carry an impulse
+    // (the pressing ones, and those a correction pass starts from): column d over every contact
+    // c is the rows of c's bodies times d's responses.
+    std::vector<Eigen::MatrixXd> Wc(n);  // 3n x 3 each, empty until used
+    auto column = [&](int d) -> const Eigen::MatrixXd& {
+        Eigen::MatrixXd& col = Wc[d];
+        if (col.size()) return col;
+        const Contact& k = contacts[d];
+        const Eigen::MatrixXd ga = G[k.a] * Z[k.a].middleCols(k.ca, 3);
+        Eigen::MatrixXd gb;
+        if (k.b >= 0) gb = G[k.b] * Z[k.b].middleCols(k.cb, 3);
+        col.setZero(3 * n, 3);
+        for (int c = 0; c < n; ++c) {
+            const Contact& e = contacts[c];
+            auto blk = col.middleRows<3>(3 * c);
+            if (e.a == k.a) blk += ga.middleRows<3>(e.ca);
+            if (k.b >= 0 && e.a == k.b) blk -= gb.middleRows<3>(e.ca);
+            if (e.b >= 0 && e.b == k.a) blk -= ga.middleRows<3>(e.cb);
+            if (e.b >= 0 && k.b >= 0 && e.b == k.b) blk += gb.middleRows<3>(e.cb);
+        }
+        return col;
     };
-    Eigen::MatrixXd W(3 * n, 3 * n);
-    for (int c = 0; c < n; ++c)
-        for (int d = 0; d < n; ++d) W.block<3, 3>(3 * c, 3 * d) = block(contacts[c], contacts[d]);
+    auto W_times = [&](const Eigen::VectorXd& l) {  // W l
+        Eigen::VectorXd out = Eigen::VectorXd::Zero(3 * n);
+        for (int d = 0; d < n; ++d)
+            if (!l.segment<3>(3 * d).isZero()) out.noalias() += column(d) * l.segment<3>(3 * d);
+        return out;
+    };
     // v0: the velocities without any impulse (a correction pass's planned ones hold `applied`).
     Eigen::VectorXd v0(3 * n), lam(3 * n), applied(3 * n);
     for (int c = 0; c < n; ++c)
         v0.segment<3>(3 * c) = contacts[c].v0, lam.segment<3>(3 * c) = contacts[c].lambda, applied.segment<3>(3 * c) = contacts[c].applied;
-    if (!applied.isZero()) v0 -= W * applied;
+    if (!applied.isZero()) v0 -= W_times(applied);
     enum State { Free, Stick, Slide };
     std::vector<State> st(n, Free);
     std::vector<Eigen::Vector2d> dir(n, Eigen::Vector2d::Zero());
@@ -296,7 +339,7 @@ bool polish(std::vector<Contact>& contacts, const std::vector<Eigen::MatrixXd>& 
                 r.segment(at[c], rc) = (want - v0.segment<3>(3 * c)).head(rc);
                 for (int d = 0; d < n; ++d)
                     if (st[d] != Free)
-                        A.block(at[c], at[d], rc, Es[d].cols()) = (W.block<3, 3>(3 * c, 3 * d) * Es[d]).topRows(rc);
+                        A.block(at[c], at[d], rc, Es[d].cols()) = (column(d).middleRows<3>(3 * c) * Es[d]).topRows(rc);
             }
             // More rows than the bodies' DOFs (a rigid part on four corners) make A singular and
             // the impulses not unique: of the solutions, the one nearest the sweeps' impulses.
@@ -318,7 +361,7 @@ bool polish(std::vector<Contact>& contacts, const std::vector<Eigen::MatrixXd>& 
         } else {
             lam.setZero();
         }
-        const Eigen::VectorXd v = v0 + W * lam;
+        const Eigen::VectorXd v = v0 + W_times(lam);
         bool changed = false;
         for (int c = 0; c < n; ++c) {
             const Contact& k = contacts[c];
@@ -384,6 +427,8 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
             b.contact_box = pts[i].box;
         }
     };
+    if (!correction)  // a new step: the cached start positions are stale (a body woken later in this step too)
+        for (Body* b : bodies) b->contact_x0_have.clear();
     for (int i = 0; i < nb; ++i) {
         Body& b = *bodies[i];
         if (!b.desc.collide) {
@@ -423,17 +468,14 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
         const double diag = b.model->bbox_diagonal > 0 ? b.model->bbox_diagonal : 1.0;
         const double margin = s.margin * diag;
         for (const Collider* c : colliders) {
-            const double spin = w.h * c->velocity().angular.norm();
             for (size_t ci = 0; ci < pts[i].balls.size(); ++ci) {
-                // The cluster's swept ball relative to the collider (it moves by h v at the end).
-                const ClusterBall& ball = pts[i].balls[ci];
-                const Eigen::Vector3d c1r = ball.c1 - w.h * c->velocity_at(ball.c1);
-                const double R = std::max(ball.r, ball.r * (1 + spin)) + 0.5 * (c1r - ball.c0).norm();
-                const ContactQuery far = c->query(0.5 * (ball.c0 + c1r));
-                if (std::isfinite(far.phi) && far.phi > R + margin) continue;
-                for (int k : pts[i].sampling->clusters[ci].members) {
+                if (far_from(*c, pts[i].balls[ci], w.h, margin)) continue;
+                const auto& members = pts[i].sampling->clusters[ci].members;
+                for (int k : members) {
+                    // The member's own bound (a cluster near a collider may hold members far from it).
+                    if (members.size() > 1 && far_from(*c, pts[i].sample_ball(b, w, k), w.h, margin)) continue;
                     pts[i].ensure(b, w, k);
-                    const Eigen::Vector3d& x0 = pts[i].x0[static_cast<size_t>(k)];
+                    const Eigen::Vector3d& x0 = (*pts[i].x0)[static_cast<size_t>(k)];
                     const Eigen::Vector3d& x1 = pts[i].x1[static_cast<size_t>(k)];
                     // Relative motion: the collider moves by h v over the step (its velocity at the point).
                     const Eigen::Vector3d xr = x1 - w.h * c->velocity_at(x1);
@@ -447,6 +489,7 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
                     if (!std::isfinite(q.phi) || !q.normal.allFinite()) continue;
                     Contact ct;
                     ct.a = i;
+                    ct.sample = k;
                     ct.pa = pts[i].sampling->samples[static_cast<size_t>(k)];
                     ct.key = {c, k};
                     ct.B = frame_of(q.normal.normalized());
@@ -508,8 +551,15 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
                     const Eigen::AlignedBox3d cb(ball.mid() - Eigen::Vector3d::Constant(R), ball.mid() + Eigen::Vector3d::Constant(R));
                     if (!cb.intersects(hj)) continue;
                     for (int k : pts[i].sampling->clusters[ci].members) {
+                        if (!pts[i].have[static_cast<size_t>(k)]) {
+                            // The member's own bound, before reconstructing it.
+                            const ClusterBall sb = pts[i].sample_ball(*bodies[i], works[i], k);
+                            const double sr = sb.r + (sb.c1 - sb.c0).norm();  // holds the end point
+                            if (!Eigen::AlignedBox3d(sb.c1 - Eigen::Vector3d::Constant(sr), sb.c1 + Eigen::Vector3d::Constant(sr)).intersects(hj))
+                                continue;
+                        }
                         pts[i].ensure(*bodies[i], works[i], k);
-                        const Eigen::Vector3d& x0 = pts[i].x0[static_cast<size_t>(k)];
+                        const Eigen::Vector3d& x0 = (*pts[i].x0)[static_cast<size_t>(k)];
                         const Eigen::Vector3d& x1 = pts[i].x1[static_cast<size_t>(k)];
                         if (!hj.contains(x1)) continue;
                         const ContactQuery q = sdf[j]->signed_distance(x1);
@@ -528,6 +578,7 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
                         Contact ct;
                         ct.a = i;
                         ct.b = j;
+                        ct.sample = k;
                         ct.pa = pts[i].sampling->samples[static_cast<size_t>(k)];
                         ct.key = key;
                         for (int t = 0; t < 3; ++t)
@@ -553,26 +604,27 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
     }
 
     // Rows per body, responses, Delassus blocks.
-    std::vector<std::vector<Eigen::Matrix<double, 3, Eigen::Dynamic>>> rows(nb);
-    std::vector<Eigen::MatrixXd> G(nb), Z(nb);
-    auto add_rows = [&](int body, const Copies& p, const Eigen::Matrix3d& B) {
-        rows[body].push_back(B.transpose() * point_velocity_rows(*bodies[body], works[body], p));
-        return 3 * (static_cast<int>(rows[body].size()) - 1);
-    };
+    std::vector<int> count(nb, 0);
     for (auto& c : contacts) {
-        c.ca = add_rows(c.a, c.pa, c.B);
-        if (c.b >= 0) c.cb = add_rows(c.b, c.pb, c.B);
+        c.ca = 3 * count[c.a]++;
+        if (c.b >= 0) c.cb = 3 * count[c.b]++;
     }
-    for (int i = 0; i < nb; ++i) {
-        if (rows[i].empty()) continue;
-        G[i].resize(3 * static_cast<int>(rows[i].size()), works[i].D);
-        for (size_t r = 0; r < rows[i].size(); ++r) G[i].middleRows(3 * static_cast<int>(r), 3) = rows[i][r];
-        Z[i] = constrained_response(*bodies[i], works[i], G[i]);
+    std::vector<Eigen::MatrixXd> G(nb), Z(nb);
+    for (int i = 0; i < nb; ++i)
+        if (count[i] > 0) G[i].resize(3 * count[i], works[i].D);
+    for (auto& c : contacts) {
+        if (c.sample >= 0)
+            sample_velocity_rows(*bodies[c.a], works[c.a], bodies[c.a]->contact_sampling, c.sample, c.B, G[c.a].middleRows(c.ca, 3));
+        else
+            G[c.a].middleRows(c.ca, 3).noalias() = c.B.transpose() * point_velocity_rows(*bodies[c.a], works[c.a], c.pa);
+        if (c.b >= 0) G[c.b].middleRows(c.cb, 3).noalias() = c.B.transpose() * point_velocity_rows(*bodies[c.b], works[c.b], c.pb);
     }
+    for (int i = 0; i < nb; ++i)
+        if (count[i] > 0) Z[i] = constrained_response(*bodies[i], works[i], G[i]);
     const double gmag = gravity.norm();
     for (auto& c : contacts) {
-        c.W = G[c.a].middleRows(c.ca, 3) * Z[c.a].middleCols(c.ca, 3);
-        if (c.b >= 0) c.W += G[c.b].middleRows(c.cb, 3) * Z[c.b].middleCols(c.cb, 3);
+        c.W = G[c.a].middleRows(c.ca, 3).lazyProduct(Z[c.a].middleCols(c.ca, 3));
+        if (c.b >= 0) c.W += G[c.b].middleRows(c.cb, 3).lazyProduct(Z[c.b].middleCols(c.cb, 3));
         const double h = works[c.a].h;
         const double diag = bodies[c.a]->model->bbox_diagonal > 0 ? bodies[c.a]->model->bbox_diagonal : 1.0;
         c.target = c.v0[0] - (c.phi1 + s.slop * diag) / h;
@@ -592,15 +644,16 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
     // Projected Gauss-Seidel on the impulses.
     std::vector<Eigen::VectorXd> du(nb);
     for (int i = 0; i < nb; ++i)
-        if (!rows[i].empty()) du[i] = Eigen::VectorXd::Zero(works[i].D);
+        if (count[i] > 0) du[i] = Eigen::VectorXd::Zero(works[i].D);
+    // (3 x D and D x 3 blocks: coefficient-wise products, not the general matrix-vector kernel.)
     auto velocity = [&](const Contact& c) {
-        Eigen::Vector3d v = c.v0 + G[c.a].middleRows(c.ca, 3) * du[c.a];
-        if (c.b >= 0) v -= G[c.b].middleRows(c.cb, 3) * du[c.b];
+        Eigen::Vector3d v = c.v0 + G[c.a].middleRows(c.ca, 3).lazyProduct(du[c.a]);
+        if (c.b >= 0) v -= G[c.b].middleRows(c.cb, 3).lazyProduct(du[c.b]);
         return v;
     };
     auto apply = [&](const Contact& c, const Eigen::Vector3d& dl) {
-        du[c.a] += Z[c.a].middleCols(c.ca, 3) * dl;
-        if (c.b >= 0) du[c.b] -= Z[c.b].middleCols(c.cb, 3) * dl;
+        du[c.a].noalias() += Z[c.a].middleCols(c.ca, 3).lazyProduct(dl);
+        if (c.b >= 0) du[c.b].noalias() -= Z[c.b].middleCols(c.cb, 3).lazyProduct(dl);
     };
     // Warm start: last step's impulses of the same (other side, sample) pairs, as world forces
     // (so that a changed step size or contact frame carries over), projected onto this step's
@@ -653,7 +706,7 @@ void solve_contacts(const std::vector<Body*>& bodies, std::vector<StepWork>& wor
     }
     polish(contacts, G, Z, du);  // exact on the sweeps' active set where it is consistent
     for (int i = 0; i < nb; ++i) {
-        if (!rows[i].empty()) apply_velocity_change(*bodies[i], works[i], du[i]);
+        if (count[i] > 0) apply_velocity_change(*bodies[i], works[i], du[i]);
         if (!bodies[i]->asleep) bodies[i]->contact_warm.clear();
     }
     for (const auto& c : contacts)

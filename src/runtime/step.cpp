@@ -676,6 +676,47 @@ Eigen::MatrixXd point_velocity_rows(const Body& b, StepWork& w, const std::vecto
     return out;
 }
 
+void sample_velocity_rows(const Body& b, StepWork& w, const ContactSampling& s, int k, const Eigen::Matrix3d& B,
+                          Eigen::Ref<Eigen::MatrixXd> out) {
+    // point_velocity_rows from the sample's gathered basis rows (contiguous 6 x k per copy; the
+    // model's are strided), without per-copy temporaries of the manipulation-row builder.
+    const Model& m = *b.model;
+    const int Q = m.total_modes;
+    if (w.exact && w.N.size() != b.rigid.size()) w.N = rigid_jacobians(b, w.q1);
+    const double fs = w.h / w.hq;  // frame columns' scale, as manip_rows
+    Eigen::Matrix<double, 3, Eigen::Dynamic> rows = Eigen::Matrix<double, 3, Eigen::Dynamic>::Zero(3, w.D);
+    Eigen::Matrix<double, 3, Eigen::Dynamic> J;
+    for (const auto& c : s.rows[static_cast<size_t>(k)]) {
+        const auto& R = m.regions[static_cast<size_t>(c.region)];
+        const int kr = R.modes();
+        Eigen::Vector3d uw = Eigen::Vector3d::Zero();
+        if (kr > 0) {
+            const Eigen::Map<const Eigen::VectorXd> qr(w.q1.data() + R.offset, kr);
+            Eigen::Vector3d u, ww;
+            for (int d = 0; d < 3; ++d) u[d] = c.rows.row(d).dot(qr), ww[d] = c.rows.row(3 + d).dot(qr);
+            if (b.desc.warping) {
+                J.noalias() = warp::W<double>(ww) * c.rows.topRows(3);
+                J.noalias() += warp::dW_dw<double>(ww, u) * c.rows.bottomRows(3);
+                uw = warp::apply_W<double>(ww, u);
+            } else {
+                J = c.rows.topRows(3);
+                uw = u;
+            }
+            if (w.exact)
+                for (size_t i = 0; i < b.rigid.size(); ++i)
+                    if (b.rigid[i].region == c.region) J = (J * w.N[i]).eval();
+            rows.middleCols(R.offset, kr) += c.weight * J;
+        }
+        if (b.floating) {
+            const Eigen::Vector3d r = c.rest + uw - m.frame_com;
+            rows.block<3, 3>(0, Q).diagonal().array() += c.weight * fs;
+            rows.block<3, 3>(0, Q + 3) -= (c.weight * fs) * warp::skew<double>(r);
+        }
+    }
+    const Eigen::Matrix3d M = (w.hq / w.h) * (B.transpose() * w.Rt);
+    out.noalias() = M * rows.leftCols(out.cols());
+}
+
 Eigen::Vector3d point_start(const Body& b, const std::vector<std::pair<int, double>>& copies) {
     Eigen::Vector3d x = Eigen::Vector3d::Zero();
     for (const auto& [copy, weight] : copies)
