@@ -150,7 +150,9 @@ public:
     [[nodiscard]] Eigen::Vector3d velocity_at(const Eigen::Vector3d& x) const;
     /// phi, normal, closest point and surface velocity for a world point x.
     [[nodiscard]] ContactQuery query(const Eigen::Vector3d& x) const;
-    [[nodiscard]] double signed_distance(const Eigen::Vector3d& x) const { return query(x).phi; }
+    /// phi alone [m] (NaN for a non-finite x): the same value as query(x).phi, without the
+    /// normal, closest point and velocity.
+    [[nodiscard]] double signed_distance(const Eigen::Vector3d& x) const;
     /// Swept query for x0 -> x1 (world) against the collider at its current pose.
     /// `margin` [m] >= 0: speculative distance at which an end point already counts.
     [[nodiscard]] SweepQuery sweep(const Eigen::Vector3d& x0, const Eigen::Vector3d& x1, double margin = 0) const;

@@ -195,6 +195,13 @@ ContactQuery Collider::query(const Eigen::Vector3d& x) const {
     return q;
 }
 
+double Collider::signed_distance(const Eigen::Vector3d& x) const {
+    if (!x.allFinite()) return nan_query().phi;
+    const Eigen::Vector3d p = pose_.orientation.conjugate() * (x - pose_.position);
+    if (type_ == ColliderType::Plane) return normal_.dot(p);
+    return local_query(p).phi;
+}
+
 SweepQuery Collider::sweep(const Eigen::Vector3d& x0, const Eigen::Vector3d& x1, double margin) const {
     SweepQuery out;
     const ContactQuery q0 = query(x0), q1 = query(x1);

@@ -233,8 +233,8 @@ bool far_from(const Collider& c, const ClusterBall& ball, double h, double margi
     const double spin = h * c.velocity().angular.norm();
     const Eigen::Vector3d c1r = ball.c1 - h * c.velocity_at(ball.c1);
     const double R = std::max(ball.r, ball.r * (1 + spin)) + 0.5 * (c1r - ball.c0).norm();
-    const ContactQuery far = c.query(0.5 * (ball.c0 + c1r));
-    return std::isfinite(far.phi) && far.phi > R + margin;
+    const double phi = c.signed_distance(0.5 * (ball.c0 + c1r));
+    return std::isfinite(phi) && phi > R + margin;
 }
 
 // Exact solve on the active set the sweeps found: an active-set (Newton) step on the contact
