@@ -136,6 +136,15 @@ struct BodyDesc {
     /// (BodyStats::constraints_relaxed; docs/RUNTIME.md, "Hard constraints near warping's
     /// singularity"). false: the solve as it was (kept to show the difference).
     bool relax_singular_constraints = true;
+    /// Nonlinear tier, anchored body without exact rigid regions: a step that would raise the
+    /// body's conservative energy H = 1/2 |v|^2 + E_el(q) + V_gravity(q) while no work is put in
+    /// (no point forces; every manipulation constraint hard and holding still) has its modal
+    /// velocities scaled down so that H does not grow (BodyStats::energy_bounded). The tier's
+    /// step is linearly implicit: its forces and tangent are the step's start's, and with
+    /// rotation-aware kinematics gravity's generalised force J(q)^T M g changes along the step too,
+    /// so a step of a body collapsing under its own weight gained energy (docs/STABILITY.md).
+    /// false: the step as it is (kept to show the difference).
+    bool bound_nonlinear_energy = true;
     bool collide = true;  ///< takes part in contact (colliders, engine contacts, other bodies)
     ContactSamples contact_samples = ContactSamples::TetBoundary;  ///< the body's points tested for contact
     bool allow_sleep = true;  ///< may fall asleep at rest (ContactSettings::sleep)
@@ -176,6 +185,9 @@ struct BodyStats {
     /// The last step's hard rows were solved again with their near-singular directions free
     /// (BodyDesc::relax_singular_constraints): constraint_residual says what they missed.
     bool constraints_relaxed = false;
+    /// The last step's modal velocities were scaled so that the body's energy did not grow
+    /// (BodyDesc::bound_nonlinear_energy).
+    bool energy_bounded = false;
     /// What the last step left of the fortified interface rows (and, for free bodies, the
     /// mean-axis conditions), Euclidean norm [m; rotation rows times the model size]. With
     /// exact rigid kinematics the rows are nonlinear and are corrected until this is within

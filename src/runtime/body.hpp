@@ -46,7 +46,17 @@ struct SchurCache {
     bool dense = false;
     Eigen::LLT<Eigen::MatrixXd> A{Eigen::MatrixXd(0, 0)};
     Eigen::VectorXd elastic;               ///< reduced elastic force at q0 (Q) [N per unit q]
+    double elastic_energy = 0;             ///< nonlinear tier: E_el(q0) of the step's start [J]
     Eigen::MatrixXd Kt;                    ///< its tangent at q0 (Q x Q)
+    /// The same three at the last planned q1 (the energy bound evaluates them there): the next
+    /// step starts from them when it starts at that q (no contact or set_state moved it since).
+    struct AtState {
+        Eigen::VectorXd q, elastic;
+        Eigen::MatrixXd Kt;
+        double energy = 0;
+        const void* cubature = nullptr;
+        bool warping = false;
+    } next;
 };
 
 /// Floating frame of a free body: the body's rigid motion. World positions are
@@ -130,6 +140,14 @@ struct Body {
     double last_boundary_residual = 0;
     int last_iterations = 0;
     bool last_relaxed = false;            ///< the last step's hard rows were relaxed (check_static_energy)
+    bool last_energy_bounded = false;     ///< the last step's velocities were scaled (bound_nonlinear_energy)
+    /// Gravity's potential at one q (bound_nonlinear_energy, warped nonlinear tier: the step's q1
+    /// is the next step's q0).
+    struct EnergyCache {
+        Eigen::VectorXd q;
+        Eigen::Vector3d g = Eigen::Vector3d::Zero();
+        double V = 0;
+    } energy_cache;
     int last_free_dofs = 0;
     int last_active = 0;
 };
@@ -161,6 +179,7 @@ struct StepWork {
     /// energy check's re-solve raises it (kStaticPivot) so near-singular rows do not pump energy.
     double pivot = 1e-10;
     bool regularised = false;    ///< the step was re-solved by the energy check of static hard rows
+    bool energy_bounded = false; ///< the nonlinear tier's velocities were scaled so that H did not grow
     Eigen::MatrixXd Gb_e;
     Eigen::LLT<Eigen::MatrixXd> Sbb_e{Eigen::MatrixXd(0, 0)};
 };

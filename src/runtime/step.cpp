@@ -35,6 +35,7 @@
 #include <limits>
 #include <sstream>
 
+#include "hybridmodal/cpu_backend.hpp"
 #include "hybridmodal/warping.hpp"
 #include "runtime/body.hpp"
 #include "runtime/nonlinear_force.hpp"
@@ -58,22 +59,38 @@ Eigen::MatrixXd ainv(const SchurCache& S, const Eigen::MatrixXd& X) {
     return S.Ainv.asDiagonal() * X;
 }
 
+// The nonlinear tier's elastic force (Q), tangent (Q x Q) and energy [J] of every deformable
+// region at q (the step's tets or cubature).
+double elastic_state(const Body& b, const Eigen::VectorXd& q, Eigen::VectorXd& f, Eigen::MatrixXd& Kt) {
+    const Model& m = *b.model;
+    const int Q = m.total_modes;
+    f.setZero(Q);
+    Kt.setZero(Q, Q);
+    double E = 0;
+    Eigen::MatrixXd K;
+    for (const auto& R : m.regions) {
+        if (R.modes() == 0 || R.kind != RegionKind::Deformable) continue;
+        const size_t r = static_cast<size_t>(&R - m.regions.data());
+        E += corotational_region(m, R, q.segment(R.offset, R.modes()), f.segment(R.offset, R.modes()), &K,
+                                 region_samples(b.cubature.get(), r), b.desc.warping);
+        Kt.block(R.offset, R.offset, R.modes(), R.modes()) = K;
+    }
+    return E;
+}
+
 // The nonlinear tier: elastic force and tangent of every region at q0, A and its factor, and
 // the boundary Schur complement with it (every step: A depends on q0).
 Status ensure_dense(Body& b, double h) {
     auto& S = b.schur;
     const Model& m = *b.model;
     const int Q = m.total_modes;
-    S.elastic.setZero(Q);
-    S.Kt.setZero(Q, Q);
-    Eigen::MatrixXd K;
-    for (const auto& R : m.regions) {
-        if (R.modes() == 0 || R.kind != RegionKind::Deformable) continue;
-        const size_t r = static_cast<size_t>(&R - m.regions.data());
-        corotational_region(m, R, b.q.segment(R.offset, R.modes()), S.elastic.segment(R.offset, R.modes()), &K,
-                            region_samples(b.cubature.get(), r), b.desc.warping);
-        S.Kt.block(R.offset, R.offset, R.modes(), R.modes()) = K;
+    if (S.next.q.size() == Q && S.next.q == b.q && S.next.cubature == b.cubature.get() && S.next.warping == b.desc.warping) {
+        // The last step's energy bound evaluated them at this q already.
+        S.elastic = S.next.elastic, S.Kt = S.next.Kt, S.elastic_energy = S.next.energy;
+    } else {
+        S.elastic_energy = elastic_state(b, b.q, S.elastic, S.Kt);
     }
+    S.next.q.resize(0);
     const double al = b.desc.alpha, be = b.desc.beta;
     Eigen::MatrixXd A = b.desc.integrator == Integrator::Newmark ? Eigen::MatrixXd((h / 2 * be + h * h / 4) * S.Kt)
                                                                  : Eigen::MatrixXd((h * be + h * h) * S.Kt);
@@ -293,6 +310,59 @@ Status check_static_energy(Body& b, const std::vector<const Manip*>& manips, con
         w = std::move(r);
     }
     return Status::ok();
+}
+// The nonlinear tier's energy bound (BodyDesc::bound_nonlinear_energy). H(q, v) = 1/2 |v|^2 +
+// E_el(q) + V_g(q): the modal kinetic energy (unit modal mass), the co-rotational energy of the
+// step's own tets or cubature, and gravity's potential -sum_i m_i g.(x_i(q) - X_i) at the
+// reconstructed nodes (the backends' maths, warped or not), the same terms as BodyStats. Without
+// work put in (no point forces, every manipulation row hard and static, anchored: no frame), the
+// exact flow keeps H and backward Euler or Newmark should not raise it. A step that does has its
+// modal velocities scaled by s = sqrt((H0 - E_el(q1) - V_g(q1)) / KE(v1)) (0 when the potential
+// alone exceeds H0): q1 and the constraints are as solved, only the kinetic energy is cut.
+void bound_nonlinear_energy(Body& b, const std::vector<const Manip*>& manips, const Eigen::Vector3d& gravity_world,
+                            const Eigen::VectorXd& f, StepWork& w) {
+    if (!b.desc.nonlinear || !b.desc.bound_nonlinear_energy || b.floating || w.exact || !b.forces.empty()) return;
+    for (const Manip* c : manips)
+        if (c->stiffness > 0 || !(c->target == c->stepped_target)) return;
+    const Model& m = *b.model;
+    const int Q = m.total_modes;
+    if (Q == 0) return;
+    const Eigen::Vector3d g = b.desc.gravity ? Eigen::Vector3d(b.desc.transform.linear().transpose() * gravity_world)
+                                             : Eigen::Vector3d::Zero();
+    // Gravity's potential change. Linear kinematics: V_g = -(Phi^T M g).q, and f is that
+    // projection (no point forces), so dV = -f.(q1 - q0). Warped: from the nodes at q1, and at
+    // q0 from the previous step's q1 (cached while q and g are the same).
+    std::vector<double> x;
+    auto potential = [&](const Eigen::VectorXd& q) {
+        if (b.energy_cache.q.size() == q.size() && b.energy_cache.q == q && b.energy_cache.g == g) return b.energy_cache.V;
+        hm::reconstruct_copies(m, q.data(), true, x);
+        double V = 0;
+        for (const auto& R : m.regions)
+            for (int i = 0; i < R.local_nodes(); ++i)
+                V -= R.node_mass[i] * g.dot(Eigen::Map<const Eigen::Vector3d>(&x[3 * static_cast<size_t>(R.copy_offset + i)]) -
+                                            m.rest_positions[R.nodes[i]]);
+        b.energy_cache = {q, g, V};
+        return V;
+    };
+    auto potential_change = [&]() {
+        if (g.isZero()) return 0.0;
+        if (!b.desc.warping) return -f.dot(w.q1 - b.q);
+        const double V0 = potential(b.q);
+        return potential(w.q1) - V0;
+    };
+    // E_el at q1 with its force and tangent: the next step starts there unless something moves q.
+    auto& next = b.schur.next;
+    const double E1 = elastic_state(b, w.q1, next.elastic, next.Kt);
+    next.q = w.q1, next.energy = E1, next.cubature = b.cubature.get(), next.warping = b.desc.warping;
+    // (Energies relative to the potential at q0.)
+    const double U0 = b.schur.elastic_energy, U1 = E1 + potential_change();
+    const double H0 = 0.5 * b.v.squaredNorm() + U0;
+    const double K1 = 0.5 * w.u1.head(Q).squaredNorm();
+    // Gains of rounding size are left alone: 1e-12 of the energies in play.
+    if (!(K1 + U1 > H0 + 1e-12 * (std::abs(H0) + std::abs(U1) + K1)) || !(K1 > 0)) return;
+    const double s = std::sqrt(std::max(0.0, H0 - U1) / K1);
+    w.u1.head(Q) *= s;
+    w.energy_bounded = true;
 }
 }  // namespace
 
@@ -554,7 +624,9 @@ Status plan_step(Body& b, const std::vector<const Manip*>& manips, const Eigen::
     w.residual = residual;
     w.orient_miss2 = orient_miss2;
     w.contact = false;
-    return check_static_energy(b, manips, gravity_world, h, f, w);
+    if (auto st = check_static_energy(b, manips, gravity_world, h, f, w); !st) return st;
+    bound_nonlinear_energy(b, manips, gravity_world, f, w);
+    return Status::ok();
 }
 
 Status commit_step(Body& b, StepWork& w) {
@@ -636,6 +708,7 @@ Status commit_step(Body& b, StepWork& w) {
     b.last_boundary_residual = m.boundary_rank > 0 ? (m.boundary_G * q1).norm() : 0.0;
     b.last_iterations = w.iterations;
     b.last_relaxed = w.regularised;
+    b.last_energy_bounded = w.energy_bounded;
     b.last_free_dofs = std::max(0, w.free);
     b.last_active = static_cast<int>(manips.size());
     return Status::ok();

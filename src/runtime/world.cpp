@@ -798,6 +798,7 @@ Result<BodyStats> World::stats(BodyId id) const {
     s.constraint_residual = b->last_residual;
     s.constraint_iterations = b->last_iterations;
     s.constraints_relaxed = b->last_relaxed;
+    s.energy_bounded = b->last_energy_bounded;
     s.boundary_residual = b->last_boundary_residual;
     s.contacts = b->last_contacts;
     s.asleep = b->asleep;
