@@ -158,6 +158,12 @@ struct ReferenceOptions {
     std::function<void(int step, double t0, Eigen::VectorXd& f)> extra_force;
     /// Called after every step (kinematic prescriptions): may overwrite the state.
     std::function<void(reference::CorotationalFem&, int step, double t1)> post_step;
+    /// Nodes held on a path by hard constraints inside each step, as the scene's hard drags are
+    /// (the nodal forces that put them on path(t1) at the end of the linearly implicit step, by
+    /// Newton on the forces): the reduced run's hard position constraints. (Overwriting the
+    /// state after a free step instead lets the nodes move under the elastic forces during it and
+    /// then injects the miss as velocity.)
+    std::vector<std::pair<int, std::function<Eigen::Vector3d(double t1)>>> prescribed;
 };
 
 /// Runs the scene with CorotationalFem. `tet_region` from the model.

@@ -307,19 +307,17 @@ Outcome run_case(const Case& k) {
     if (k.reference && o.finite && !o.step_refused) {
         ReferenceOptions rf;
         rf.frames = k.steps;
-        if (driven || !pins.empty())
-            rf.post_step = [&](reference::CorotationalFem& ref, int step, double t1) {
+        // The driven nodes are hard constraints inside the reference's step, as they are in the
+        // reduced run (its rows hold at the end of each step). Until 2026-12-25 the reference
+        // stepped them freely and then overwrote them with the path (velocity: the miss / h), a
+        // different problem: the face turned 0.05 pi was 1 % of the diagonal off with every mode.
+        if (driven)
+            for (int p : block)
+                rf.prescribed.emplace_back(p, [&, p](double t1) { return Eigen::Vector3d(centroid + block_rotation(t1) * (m.rest_positions[p] - centroid)); });
+        if (!pins.empty())
+            rf.post_step = [&](reference::CorotationalFem& ref, int step, double) {
                 Eigen::VectorXd x = ref.positions(), v = ref.velocity();
-                const double h = k.dt;
                 for (int p : pins) x.segment<3>(3 * p) = m.rest_positions[p], v.segment<3>(3 * p).setZero();
-                if (driven) {
-                    const Eigen::Matrix3d R = block_rotation(t1);
-                    for (int p : block) {
-                        const Eigen::Vector3d xn = centroid + R * (m.rest_positions[p] - centroid);
-                        v.segment<3>(3 * p) = (xn - x.segment<3>(3 * p)) / h;
-                        x.segment<3>(3 * p) = xn;
-                    }
-                }
                 (void)step;
                 ref.set_state(x, v);
             };

@@ -556,7 +556,7 @@ Result<ReferenceRun> run_reference(const SceneCase& c, const std::vector<int32_t
     }
 
     struct Drag {
-        const ActionDesc* a;
+        std::function<Eigen::Vector3d(double)> target;  ///< where the node ends a step ending at t1 [m]
         int node;
     };
     std::vector<std::pair<const ActionDesc*, std::vector<int>>> forces;
@@ -571,7 +571,8 @@ Result<ReferenceRun> run_reference(const SceneCase& c, const std::vector<int32_t
         } else if (act.type == ActionDesc::Type::Drag) {
             const int node = nearest_node(c.mesh.nodes, act.near);
             if (!act.soft) {
-                drags.push_back({&act, node});
+                const ActionDesc* a = &act;
+                drags.push_back({[a](double t) { return eval_keys(a->keys, t); }, node});
                 continue;
             }
             // A soft drag is the reduced run's spring here too (same node, stiffness [N/m] and
@@ -589,6 +590,11 @@ Result<ReferenceRun> run_reference(const SceneCase& c, const std::vector<int32_t
             if (std::find(d.nodes.begin(), d.nodes.end(), dr.node) != d.nodes.end()) d.pivot = dr.node;
     out.orients_driven = static_cast<int>(orients.size());
     out.drags = static_cast<int>(drags.size());
+    // Prescribed nodes: hard constraints inside the step, solved as the drags are.
+    for (const auto& [node, path] : o.prescribed) {
+        if (node < 0 || node >= n || !path) return Status::error("run_reference: prescribed node " + std::to_string(node) + " out of range");
+        drags.push_back({path, node});
+    }
     out.soft_drags = static_cast<int>(soft.size());
     Eigen::VectorXd fg(3 * n);
     for (int i = 0; i < n; ++i) fg.segment<3>(3 * i) = ref.lumped_mass()[i] * scene.simulation.gravity;
@@ -624,7 +630,7 @@ Result<ReferenceRun> run_reference(const SceneCase& c, const std::vector<int32_t
             // trial miss (the compliance turns with the body: a stale C makes the update diverge).
             const Eigen::VectorXd x0 = ref.positions(), v0 = ref.velocity();
             Eigen::VectorXd target(nd);
-            for (size_t j = 0; j < drags.size(); ++j) target.segment<3>(3 * j) = eval_keys(drags[j].a->keys, t1);
+            for (size_t j = 0; j < drags.size(); ++j) target.segment<3>(3 * j) = drags[j].target(t1);
             Eigen::VectorXd ft = f;
             add_drag(ft, F);
             if (auto st = ref.step(dt, ft); !st) {
@@ -633,7 +639,9 @@ Result<ReferenceRun> run_reference(const SceneCase& c, const std::vector<int32_t
                 break;
             }
             const Eigen::VectorXd trial = dragged(ref.positions());
-            if (refresh_compliance) {
+            // Prescribed nodes (turned far, every step) measure it every step: within the step
+            // x_p(F) is affine, so the update is then exact.
+            if (refresh_compliance || !o.prescribed.empty()) {
                 Eigen::MatrixXd C(nd, nd);
                 for (int j = 0; j < nd; ++j) {
                     ref.set_state(x0, v0);
