@@ -266,5 +266,8 @@ void set_frame_inertia(Body& body);
 
 /// Model-space positions of every node copy (3 per copy).
 void copy_positions(const Body& body, std::vector<double>& out);
+/// Gravity's potential -sum_i m_i g.(x_i - X_i) [J] of the node copies at `copies` (3 per copy,
+/// model space; g in model axes [m/s^2]): BodyStats::potential_energy and the energy bound's.
+double gravity_potential(const Model& model, const std::vector<double>& copies, const Eigen::Vector3d& g);
 
 }  // namespace hm::rt

@@ -143,4 +143,13 @@ void copy_positions(const Body& body, std::vector<double>& out) {
     reconstruct_copies(*body.model, body.q.data(), body.desc.warping, out);
 }
 
+double gravity_potential(const Model& m, const std::vector<double>& copies, const Eigen::Vector3d& g) {
+    double V = 0;
+    for (const auto& R : m.regions)
+        for (int i = 0; i < R.local_nodes(); ++i)
+            V -= R.node_mass[i] * g.dot(Eigen::Map<const Eigen::Vector3d>(&copies[3 * static_cast<size_t>(R.copy_offset + i)]) -
+                                        m.rest_positions[R.nodes[i]]);
+    return V;
+}
+
 }  // namespace hm::rt

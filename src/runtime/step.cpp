@@ -336,11 +336,7 @@ void bound_nonlinear_energy(Body& b, const std::vector<const Manip*>& manips, co
     auto potential = [&](const Eigen::VectorXd& q) {
         if (b.energy_cache.q.size() == q.size() && b.energy_cache.q == q && b.energy_cache.g == g) return b.energy_cache.V;
         hm::reconstruct_copies(m, q.data(), true, x);
-        double V = 0;
-        for (const auto& R : m.regions)
-            for (int i = 0; i < R.local_nodes(); ++i)
-                V -= R.node_mass[i] * g.dot(Eigen::Map<const Eigen::Vector3d>(&x[3 * static_cast<size_t>(R.copy_offset + i)]) -
-                                            m.rest_positions[R.nodes[i]]);
+        const double V = gravity_potential(m, x, g);
         b.energy_cache = {q, g, V};
         return V;
     };

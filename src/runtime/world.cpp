@@ -771,8 +771,7 @@ Result<BodyStats> World::stats(BodyId id) const {
     auto X = [&](int copy) { return Eigen::Map<const Eigen::Vector3d>(&cp[3 * copy]); };
     const Eigen::Vector3d g = b->desc.gravity ? Eigen::Vector3d(b->desc.transform.linear().transpose() * impl_->desc.gravity)
                                               : Eigen::Vector3d::Zero();
-    for (const auto& R : m.regions)
-        for (int i = 0; i < R.local_nodes(); ++i) s.potential_energy -= R.node_mass[i] * g.dot(X(R.copy_offset + i) - m.rest_positions[R.nodes[i]]);
+    s.potential_energy = rt::gravity_potential(m, cp, g);
     for (const auto& I : m.interfaces)
         for (size_t j = 0; j < I.nodes.size(); ++j)
             s.boundary_deviation = std::max(
